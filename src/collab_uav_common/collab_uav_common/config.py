@@ -1,0 +1,112 @@
+"""Locate and load the YAML configuration files that ship with collab_uav.
+
+The files live inside this Python package (``collab_uav_common/config/``) so that they are found the
+same way in a pip install, an editable install and a colcon build (``importlib.resources``), and never
+through the ament index at run time. The repository's top-level ``config/`` is a link to that folder,
+so ``--params-file config/front_autopilot.yaml`` works from a checkout.
+
+Set ``COLLAB_UAV_CONFIG_DIR`` to use a folder of your own instead (same file names).
+"""
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Mapping
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from collab_uav_common.errors import ConfigError
+
+CONFIG_DIR_ENV = 'COLLAB_UAV_CONFIG_DIR'
+
+
+def config_dir() -> Path:
+    """Folder holding the configuration files (``$COLLAB_UAV_CONFIG_DIR`` or the packaged one)."""
+    override = os.environ.get(CONFIG_DIR_ENV)
+    if override:
+        return Path(override)
+    return Path(str(resources.files('collab_uav_common') / 'config'))
+
+
+def config_path(name: str) -> Path:
+    """Path of a configuration file by name (``'lqr'``, ``'lqr.yaml'`` or ``'scenarios/step_x'``).
+
+    Raises
+    ------
+    ConfigError
+        If the file does not exist.
+    """
+    rel = name if name.endswith(('.yaml', '.yml')) else name + '.yaml'
+    path = config_dir() / rel
+    if not path.is_file():
+        raise ConfigError(f'configuration file not found: {path}', source=str(path))
+    return path
+
+
+def load_yaml(path_or_name: str | os.PathLike[str]) -> dict[str, Any]:
+    """Load a YAML mapping from a path, or from a packaged config file by name.
+
+    Raises
+    ------
+    ConfigError
+        If the file is missing, is not valid YAML, or its top level is not a mapping.
+    """
+    path = Path(path_or_name)
+    if not path.is_file():
+        text = str(path_or_name)
+        if os.sep in text.replace('scenarios/', '', 1) or path.is_absolute():
+            raise ConfigError(f'configuration file not found: {path}', source=str(path))
+        path = config_path(text)
+    try:
+        with open(path, encoding='utf-8') as stream:
+            data = yaml.safe_load(stream)
+    except yaml.YAMLError as err:
+        raise ConfigError(f'not valid YAML: {err}', source=str(path)) from None
+    except OSError as err:
+        raise ConfigError(f'cannot read: {err.strerror}', source=str(path)) from None
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ConfigError('top level must be a mapping', source=str(path))
+    return data
+
+
+def require(mapping: Mapping[str, Any], key: str, source: str, kind: type | tuple[type, ...]
+            | None = None) -> Any:
+    """Fetch ``mapping[key]`` or raise a ConfigError that names the source file and key.
+
+    ``kind`` (optional) checks the type; ``float`` accepts YAML integers too, and rejects NaN/inf.
+    """
+    if key not in mapping:
+        raise ConfigError('missing', source=source, key=key)
+    value = mapping[key]
+    if kind is not None:
+        kinds = kind if isinstance(kind, tuple) else (kind,)
+        if float in kinds and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        if isinstance(value, bool) and bool not in kinds:
+            raise ConfigError(f'expected {_kind_name(kinds)}, got a boolean', source=source,
+                              key=key)
+        if not isinstance(value, kinds):
+            raise ConfigError(f'expected {_kind_name(kinds)}, got {type(value).__name__}',
+                              source=source, key=key)
+        if isinstance(value, float) and not math.isfinite(value):
+            raise ConfigError('must be a finite number', source=source, key=key)
+    return value
+
+
+def reject_unknown_keys(mapping: Mapping[str, Any], allowed: set[str] | frozenset[str],
+                        source: str, prefix: str = '') -> None:
+    """Raise ConfigError naming the first key of ``mapping`` that is not in ``allowed``."""
+    for key in mapping:
+        if key not in allowed:
+            raise ConfigError(
+                f'unknown key (allowed: {", ".join(sorted(allowed))})', source=source,
+                key=prefix + str(key))
+
+
+def _kind_name(kinds: tuple[type, ...]) -> str:
+    return ' or '.join(k.__name__ for k in kinds)

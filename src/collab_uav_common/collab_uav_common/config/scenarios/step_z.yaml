@@ -1,0 +1,15 @@
+# Paper section 7.2 (Fig. 6, Table 5): a unit step of the front UAV's reference up (z) while the rear UAV
+# holds the relative position 3.5 m behind it. Relative state from motion capture.
+# Copy this file and edit it to make a scenario of your own: collab-uav mission --scenario FILE
+description: "Step analysis, z axis: unit step of the front reference, relative reference 3.5 m, motion-capture relative state"
+paper: {section: "7.2", table: 5, figure: 6, axis: z}
+duration_s: 30.0
+seed: 1
+mode: lockstep
+front_state: mocap
+relative_state: mocap
+relative_reference_m: [3.5, 0.0, 0.0]
+initial: {airborne: true, height_m: 1.0, yaw_rad: 0.0}
+references:
+  - {t_s: 0.0, position_m: [0.0, 0.0, 1.0], yaw_rad: 0.0}
+  - {t_s: 5.0, position_m: [0.0, 0.0, 2.0], yaw_rad: 0.0}

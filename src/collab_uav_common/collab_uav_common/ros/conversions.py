@@ -1,0 +1,98 @@
+"""The only place that knows message field names: messages ↔ numpy arrays and plain values."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from builtin_interfaces.msg import Time as TimeMsg
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped, TwistStamped
+from nav_msgs.msg import Odometry
+
+from collab_uav_common.geometry import rpy_from_quaternion
+
+
+def stamp_to_seconds(stamp: TimeMsg) -> float:
+    """A header stamp as float seconds."""
+    return float(stamp.sec) + 1e-9 * float(stamp.nanosec)
+
+
+def seconds_to_stamp(t_s: float) -> TimeMsg:
+    """Float seconds as a header stamp (rounded to the nanosecond)."""
+    total_ns = int(round(t_s * 1e9))
+    return TimeMsg(sec=total_ns // 1_000_000_000, nanosec=total_ns % 1_000_000_000)
+
+
+def pose_position(msg: PoseStamped) -> np.ndarray:
+    """Position (x, y, z) [m] of a PoseStamped, in its header frame."""
+    p = msg.pose.position
+    return np.array([p.x, p.y, p.z], dtype=float)
+
+
+def pose_quaternion(msg: PoseStamped) -> np.ndarray:
+    """Orientation (x, y, z, w) of a PoseStamped."""
+    q = msg.pose.orientation
+    return np.array([q.x, q.y, q.z, q.w], dtype=float)
+
+
+def pose_rpy(msg: PoseStamped) -> tuple[float, float, float]:
+    """Roll, pitch, yaw [rad] of a PoseStamped's orientation (a zero quaternion reads as level)."""
+    q = pose_quaternion(msg)
+    if not np.all(np.isfinite(q)) or float(np.dot(q, q)) < 1e-12:
+        if np.all(q == 0.0):
+            return 0.0, 0.0, 0.0
+        return math.nan, math.nan, math.nan
+    return rpy_from_quaternion(q)
+
+
+def odometry_arrays(msg: Odometry) -> dict[str, np.ndarray]:
+    """Odometry as arrays: position (map), rpy, linear velocity and body rates (child frame)."""
+    p = msg.pose.pose.position
+    q = msg.pose.pose.orientation
+    v = msg.twist.twist.linear
+    w = msg.twist.twist.angular
+    quat = np.array([q.x, q.y, q.z, q.w], dtype=float)
+    rpy = (np.array(rpy_from_quaternion(quat)) if np.all(np.isfinite(quat)) and
+           float(np.dot(quat, quat)) > 1e-12 else np.full(3, math.nan))
+    return {
+        'position': np.array([p.x, p.y, p.z], dtype=float),
+        'rpy': rpy,
+        'velocity': np.array([v.x, v.y, v.z], dtype=float),
+        'rates': np.array([w.x, w.y, w.z], dtype=float),
+    }
+
+
+def twist_command(msg: TwistStamped) -> np.ndarray:
+    """A cmd_vel TwistStamped as (x, y, z, yaw) fractions."""
+    t = msg.twist
+    return np.array([t.linear.x, t.linear.y, t.linear.z, t.angular.z], dtype=float)
+
+
+def fill_twist_command(msg: TwistStamped, command: np.ndarray) -> TwistStamped:
+    """Write (x, y, z, yaw) fractions into a TwistStamped's twist (the header is left alone)."""
+    msg.twist.linear.x = float(command[0])
+    msg.twist.linear.y = float(command[1])
+    msg.twist.linear.z = float(command[2])
+    msg.twist.angular.x = 0.0
+    msg.twist.angular.y = 0.0
+    msg.twist.angular.z = float(command[3])
+    return msg
+
+
+def diagnostic_array(stamp: TimeMsg, statuses: list[tuple[str, int, str, dict[str, object]]],
+                     hardware_id: str = '') -> DiagnosticArray:
+    """Build a DiagnosticArray from (name, level, message, key→value) tuples."""
+    array = DiagnosticArray()
+    array.header.stamp = stamp
+    for name, level, message, values in statuses:
+        status = DiagnosticStatus(level=bytes([level]), name=name, message=message,
+                                  hardware_id=hardware_id)
+        status.values = [KeyValue(key=str(k), value=str(v)) for k, v in values.items()]
+        array.status.append(status)
+    return array
+
+
+OK = 0
+WARN = 1
+ERROR = 2
+STALE = 3

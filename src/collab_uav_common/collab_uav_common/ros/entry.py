@@ -1,0 +1,57 @@
+"""The one ``main()`` every node uses: init, spin, shut down; a bad configuration exits non-zero."""
+from __future__ import annotations
+
+import os
+import sys
+from collections.abc import Callable
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+
+from collab_uav_common.errors import ConfigError
+
+SAFE_DISCOVERY_RANGES = ('LOCALHOST', 'OFF')
+
+
+def discovery_warning(environ: dict[str, str] | None = None) -> str | None:
+    """A loud warning when DDS discovery may reach other machines, else None.
+
+    Tests, CI and the demo run with ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``; a user flying real
+    drones from several computers sets ``SUBNET`` on purpose and sees this warning once per node.
+    """
+    env = os.environ if environ is None else environ
+    value = env.get('ROS_AUTOMATIC_DISCOVERY_RANGE', '')
+    if value.upper() in SAFE_DISCOVERY_RANGES:
+        return None
+    shown = value or '(unset: SUBNET by default)'
+    return (f'ROS_AUTOMATIC_DISCOVERY_RANGE={shown}: this node can talk to every ROS 2 machine on '
+            'the network. Set ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and a private '
+            'ROS_DOMAIN_ID unless you mean to fly across machines.')
+
+
+def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
+    """Create the node with ``factory`` and spin it until Ctrl-C or shutdown.
+
+    Returns the process exit status: 0 on a clean stop, 2 on a configuration error (the message,
+    naming the file and key, goes to stderr), and unexpected exceptions propagate (non-zero status).
+    """
+    rclpy.init(args=args)
+    node = None
+    try:
+        try:
+            node = factory()
+        except ConfigError as err:
+            print(f'[FATAL] configuration error: {err}', file=sys.stderr, flush=True)
+            return 2
+        warning = discovery_warning()
+        if warning:
+            node.get_logger().warning(warning)
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

@@ -1,0 +1,112 @@
+"""What both controller nodes share: the command output, the hover fallback and the diagnostics."""
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import TwistStamped
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.time import Time
+
+from collab_uav_common.ros import conversions, qos
+from collab_uav_control.controllers import HOVER, clamp_command
+from collab_uav_control.input_guard import InputGuard
+
+
+class ControllerNode(Node):
+    """Base of the front autopilot and rear controller nodes.
+
+    Subclasses compute a command when their state input arrives (event-driven: no waiting for a
+    timer tick) and call :meth:`publish_command`. A steady-clock watchdog publishes hover at the
+    control period while any state input is stale or invalid, so ``/clock`` stopping or a dead
+    estimator cannot leave an old command on the wire.
+    """
+
+    def setup_control(self, state_inputs: list[str], *, control_period_s: float,
+                      input_timeout_s: float, diagnostics_period_s: float,
+                      steady_clock: Callable[[], float] | None = None) -> None:
+        """Create the command output, the input guard and the watchdog timers.
+
+        Called by subclasses after they have read their parameters. ``steady_clock`` (seconds)
+        replaces the monotonic clock in tests.
+        """
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        clock_fn = steady_clock or (lambda: self._steady.now().nanoseconds * 1e-9)
+        self.guard = InputGuard(state_inputs, input_timeout_s, clock=clock_fn)
+        self.control_period_s = control_period_s
+        self.cmd_pub = self.create_publisher(TwistStamped, 'cmd_vel', qos.COMMAND)
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', qos.STATE)
+        self.commands_published = 0
+        self.hover_commands = 0
+        self.last_command = HOVER.copy()
+        self._last_command_stamp_s: float | None = None
+        self._was_hovering_for: tuple[str, ...] = ()
+        self.create_timer(control_period_s, self._watchdog, clock=self._steady)
+        self.create_timer(diagnostics_period_s, self.publish_diagnostics, clock=self._steady)
+
+    # --- output -------------------------------------------------------------------------------
+    def publish_command(self, command: np.ndarray, stamp: Time | None = None) -> None:
+        """Publish a clamped cmd_vel stamped with the measurement time (or now)."""
+        msg = TwistStamped()
+        msg.header.stamp = (stamp or self.get_clock().now()).to_msg()
+        msg.header.frame_id = self.get_namespace().strip('/') + '/base_link'
+        conversions.fill_twist_command(msg, clamp_command(command))
+        self.cmd_pub.publish(msg)
+        self.commands_published += 1
+        self.last_command = clamp_command(command)
+
+    def due(self, stamp_s: float) -> bool:
+        """True when a state sample stamped ``stamp_s`` should produce a command.
+
+        At most one command per control period (by measurement time); a time jump backwards (a
+        reset, a looped bag) restarts the schedule.
+        """
+        last = self._last_command_stamp_s
+        if last is None or stamp_s < last or stamp_s - last >= 0.5 * self.control_period_s:
+            self._last_command_stamp_s = stamp_s
+            return True
+        return False
+
+    def hover_reasons(self) -> tuple[str, ...]:
+        """Why the controller cannot act now (stale state inputs, missing reference); () if it can."""
+        return tuple(f'stale: {n}' for n in self.guard.stale_inputs())
+
+    def _watchdog(self) -> None:
+        reasons = self.hover_reasons()
+        if reasons:
+            if reasons != self._was_hovering_for:
+                self.get_logger().warning('hover: ' + ', '.join(reasons))
+            self.hover_commands += 1
+            self.publish_command(HOVER)
+            core = getattr(self, 'core', None)
+            if core is not None:  # the model's rate states need the command actually applied
+                core.note_applied(HOVER)
+        elif self._was_hovering_for:
+            self.get_logger().info('inputs fresh again: resuming control')
+        if reasons != self._was_hovering_for:
+            self._was_hovering_for = reasons
+            self.publish_diagnostics()
+
+    # --- diagnostics --------------------------------------------------------------------------
+    def diagnostic_values(self) -> dict[str, object]:
+        values: dict[str, object] = {
+            'commands_published': self.commands_published,
+            'hover_commands': self.hover_commands,
+            'last_command': ' '.join(f'{c:+.3f}' for c in self.last_command),
+        }
+        for name, count in self.guard.rejected.items():
+            values[f'rejected_{name}'] = count
+        for name in self.guard.rejected:
+            age = self.guard.age_s(name)
+            values[f'age_{name}_s'] = 'never' if age is None else f'{age:.3f}'
+        return values
+
+    def publish_diagnostics(self) -> None:
+        reasons = self.hover_reasons()
+        level = conversions.WARN if reasons else conversions.OK
+        message = 'hover: ' + ', '.join(reasons) if reasons else 'controlling'
+        name = f'{self.get_fully_qualified_name()}: control'
+        self.diag_pub.publish(conversions.diagnostic_array(
+            self.get_clock().now().to_msg(), [(name, level, message, self.diagnostic_values())]))

@@ -1,0 +1,219 @@
+"""Rear UAV relative-position LQR node (paper section 5.2.2, eqs. 22–25 and 29).
+
+The relative state comes from the on-board camera observer (``relative_pose``,
+``relative_velocity`` and the rear ``imu``; parameter ``state_source: camera``) or from motion
+capture (``/mocap/front/pose`` and ``/mocap/rear/pose``; ``state_source: mocap``). The desired
+relative position comes on ``relative_reference`` (PoseStamped in ``rear/base_link``) and defaults to
+``relative_reference_m`` until one arrives. Publishes ``cmd_vel`` once per relative-state sample.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, TwistWithCovarianceStamped
+from rclpy.time import Time
+from sensor_msgs.msg import Imu
+
+from collab_uav_common.errors import ConfigError
+from collab_uav_common.geometry import rpy_from_quaternion
+from collab_uav_common.params import param
+from collab_uav_common.ros import conversions, qos
+from collab_uav_common.ros.entry import run_node
+from collab_uav_common.ros.parameters import declare_config
+from collab_uav_control.controller_base_node import ControllerNode
+from collab_uav_control.controllers import (PoseDifferentiator, RearController, RelativeState,
+                                            relative_state_from_poses)
+from collab_uav_control.gains import vehicle_gains
+from collab_uav_control.reference_schedule import ReferenceSchedule
+
+
+@dataclass(frozen=True)
+class RearControllerConfig:
+    """Parameters of the rear controller node (config/rear_controller.yaml)."""
+
+    state_source: str = param('mocap', 'relative state input: camera (on-board observer) or '
+                              'mocap', choices=('camera', 'mocap'), read_only=True)
+    front_mocap_topic: str = param('/mocap/front/pose', 'motion-capture pose of the front UAV',
+                                   read_only=True)
+    rear_mocap_topic: str = param('/mocap/rear/pose', 'motion-capture pose of this UAV',
+                                  read_only=True)
+    relative_reference_m: list[float] = param(
+        [3.5, 0.0, 0.0], 'desired position of the front UAV in the rear body-yaw frame until '
+        'relative_reference gives one (paper: 3.5 m; 2.5 m with the camera)', unit='m',
+        low=-20.0, high=20.0)
+    control_period_s: float = param(0.065, 'control period (paper: 0.065 s)', unit='s',
+                                    low=0.005, high=1.0, read_only=True)
+    input_timeout_s: float = param(0.5, 'relative state older than this (steady clock) gives '
+                                   'hover', unit='s', low=0.01, high=10.0)
+    reference_filter_tau_s: list[float] = param(
+        [0.0, 0.0, 0.0], 'low-pass time constants on the relative reference x, y, z (0 = off)',
+        unit='s', low=0.0, high=60.0)
+    yaw_gain: float = param(1.0, 'K_psi of eq. (25)', unit='1/rad', low=0.0, high=20.0)
+    mocap_velocity_tau_s: float = param(0.1, 'low-pass on motion-capture velocities', unit='s',
+                                        low=0.0, high=5.0)
+    mocap_max_skew_s: float = param(0.001, 'largest stamp difference between the two '
+                                    'motion-capture poses combined into one relative state',
+                                    unit='s', low=0.0, high=1.0)
+    model_file: str = param('', 'identified model YAML (empty: the packaged one)',
+                            read_only=True)
+    lqr_file: str = param('', 'LQR weights YAML (empty: the packaged one)', read_only=True)
+    diagnostics_period_s: float = param(1.0, 'diagnostics period', unit='s', low=0.05,
+                                        high=60.0)
+
+    def __post_init__(self) -> None:
+        if len(self.relative_reference_m) != 3:
+            raise ConfigError('needs 3 values (x, y, z)', key='relative_reference_m')
+        if len(self.reference_filter_tau_s) != 3:
+            raise ConfigError('needs 3 values (x, y, z)', key='reference_filter_tau_s')
+
+
+class RearControllerNode(ControllerNode):
+    """Thin adapter: messages → :class:`RearController` → cmd_vel."""
+
+    def __init__(self, **kwargs):
+        steady_clock = kwargs.pop('steady_clock', None)
+        super().__init__('rear_controller', **kwargs)
+        self.config = declare_config(self, RearControllerConfig)
+        inputs = (['relative_pose', 'relative_velocity', 'imu']
+                  if self.config.state_source == 'camera' else ['front_mocap', 'rear_mocap'])
+        self.setup_control(inputs, control_period_s=self.config.control_period_s,
+                           input_timeout_s=self.config.input_timeout_s,
+                           diagnostics_period_s=self.config.diagnostics_period_s,
+                           steady_clock=steady_clock)
+        gains = vehicle_gains('rear', self.config.yaw_gain, self.config.model_file,
+                              self.config.lqr_file)
+        self.core = RearController(gains, self.config.control_period_s,
+                                   tuple(self.config.reference_filter_tau_s))
+        self.references = ReferenceSchedule(np.array(self.config.relative_reference_m))
+        self.rejected_references = 0
+        self.create_subscription(PoseStamped, 'relative_reference', self._on_reference,
+                                 qos.COMMAND)
+        if self.config.state_source == 'camera':
+            self._velocity: np.ndarray | None = None
+            self._imu: tuple[np.ndarray, np.ndarray] | None = None
+            self.create_subscription(PoseWithCovarianceStamped, 'relative_pose',
+                                     self._on_relative_pose, qos.STATE)
+            self.create_subscription(TwistWithCovarianceStamped, 'relative_velocity',
+                                     self._on_relative_velocity, qos.STATE)
+            self.create_subscription(Imu, 'imu', self._on_imu, qos.SENSOR_IN)
+        else:
+            self._front = PoseDifferentiator(self.config.mocap_velocity_tau_s)
+            self._rear = PoseDifferentiator(self.config.mocap_velocity_tau_s)
+            self._front_sample: tuple[float, np.ndarray, np.ndarray] | None = None
+            self._rear_sample: tuple[float, np.ndarray, np.ndarray] | None = None
+            self.create_subscription(PoseStamped, self.config.front_mocap_topic,
+                                     lambda m: self._on_mocap(m, 'front'), qos.SENSOR_IN)
+            self.create_subscription(PoseStamped, self.config.rear_mocap_topic,
+                                     lambda m: self._on_mocap(m, 'rear'), qos.SENSOR_IN)
+        self.get_logger().info(
+            f'rear controller: relative state from {self.config.state_source}, gains '
+            f'x={gains.x.round(4)} y={gains.y.round(4)} z={gains.z.round(4)} yaw={gains.yaw}')
+
+    def _on_reference(self, msg: PoseStamped) -> None:
+        reference = conversions.pose_position(msg)
+        if not np.all(np.isfinite(reference)):
+            self.rejected_references += 1
+            self.get_logger().warning('non-finite relative reference rejected',
+                                      throttle_duration_sec=1.0)
+            return
+        self.references.add(Time.from_msg(msg.header.stamp).nanoseconds * 1e-9, reference)
+
+    # --- camera mode ---------------------------------------------------------------------------
+    def _on_relative_velocity(self, msg: TwistWithCovarianceStamped) -> None:
+        v = msg.twist.twist.linear
+        velocity = np.array([v.x, v.y, v.z], dtype=float)
+        if not np.all(np.isfinite(velocity)):
+            self.guard.mark_rejected('relative_velocity')
+            return
+        self.guard.mark_fresh('relative_velocity')
+        self._velocity = velocity
+
+    def _on_imu(self, msg: Imu) -> None:
+        q = msg.orientation
+        w = msg.angular_velocity
+        try:
+            roll, pitch, _ = rpy_from_quaternion([q.x, q.y, q.z, q.w])
+        except ValueError:
+            self.guard.mark_rejected('imu')
+            return
+        rates = np.array([w.x, w.y], dtype=float)
+        attitude = np.array([roll, pitch])
+        if not (np.all(np.isfinite(rates)) and np.all(np.isfinite(attitude))):
+            self.guard.mark_rejected('imu')
+            return
+        self.guard.mark_fresh('imu')
+        self._imu = (attitude, rates)
+
+    def _on_relative_pose(self, msg: PoseWithCovarianceStamped) -> None:
+        p = msg.pose.pose.position
+        position = np.array([p.x, p.y, p.z], dtype=float)
+        if not np.all(np.isfinite(position)):
+            self.guard.mark_rejected('relative_pose')
+            return
+        self.guard.mark_fresh('relative_pose')
+        if self._velocity is None or self._imu is None or self.guard.stale_inputs():
+            return
+        attitude, rates = self._imu
+        # The front UAV's attitude is not measured on board: the relative attitude of the model
+        # (front minus rear) is taken as minus the rear's own, the front's a disturbance.
+        state = RelativeState(position, self._velocity, -attitude, -rates,
+                              math.atan2(position[1], position[0]))
+        self._act(state, Time.from_msg(msg.header.stamp))
+
+    # --- motion-capture mode ---------------------------------------------------------------------
+    def _on_mocap(self, msg: PoseStamped, which: str) -> None:
+        position = conversions.pose_position(msg)
+        rpy = np.array(conversions.pose_rpy(msg))
+        name = f'{which}_mocap'
+        if not (np.all(np.isfinite(position)) and np.all(np.isfinite(rpy))):
+            self.guard.mark_rejected(name)
+            return
+        self.guard.mark_fresh(name)
+        stamp = Time.from_msg(msg.header.stamp)
+        t = stamp.nanoseconds * 1e-9
+        differentiator = self._front if which == 'front' else self._rear
+        differentiator.update(t, position, rpy)
+        sample = (t, position, rpy)
+        if which == 'front':
+            self._front_sample = sample
+        else:
+            self._rear_sample = sample
+        front, rear = self._front_sample, self._rear_sample
+        if front is None or rear is None:
+            return
+        # Act once both poses of the same instant are in: deterministic in lockstep simulation,
+        # and what a motion-capture system gives (one frame stamp for every body).
+        if abs(front[0] - rear[0]) > self.config.mocap_max_skew_s:
+            return
+        state = relative_state_from_poses(front[1], front[2], self._front.velocity_mps,
+                                          self._front.rates_radps, rear[1], rear[2],
+                                          self._rear.velocity_mps, self._rear.rates_radps)
+        self._act(state, Time(nanoseconds=int(round(max(front[0], rear[0]) * 1e9)),
+                              clock_type=stamp.clock_type))
+
+    def _act(self, state: RelativeState, stamp: Time) -> None:
+        if not state.is_finite():
+            self.get_logger().warning('non-finite relative state rejected',
+                                      throttle_duration_sec=1.0)
+            return
+        t_s = stamp.nanoseconds * 1e-9
+        reference = self.references.at(t_s)
+        if reference is None or not self.due(t_s):
+            return
+        self.publish_command(self.core.step(reference, state), stamp)
+
+    def diagnostic_values(self) -> dict[str, object]:
+        values = super().diagnostic_values()
+        values['rejected_references'] = self.rejected_references
+        values['relative_reference'] = ' '.join(f'{v:.3f}' for v in self.references.current)
+        return values
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(RearControllerNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,257 @@
+"""Controller nodes in-process: a reference in gives the expected command out; stale or NaN gives hover.
+
+Sim time is stepped by the test (it publishes /clock); staleness uses a fake steady clock that the
+test advances, as the nodes' watchdogs run on a steady clock in real flights.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import (PoseStamped, PoseWithCovarianceStamped, TwistStamped,
+                               TwistWithCovarianceStamped)
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu
+
+from collab_uav_common.geometry import quaternion_from_rpy
+from collab_uav_common.ros.conversions import seconds_to_stamp
+from collab_uav_control.controllers import (FrontAutopilot, RearController, RelativeState,
+                                            VehicleState)
+from collab_uav_control.gains import vehicle_gains
+
+
+class FakeSteadyClock:
+    def __init__(self):
+        self.t = 1000.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+class Harness:
+    """Test-side node: publishes /clock and inputs, records cmd_vel."""
+
+    def __init__(self, context, namespace):
+        from rclpy.node import Node
+        self.node = Node('test_harness', context=context)
+        self.clock_pub = self.node.create_publisher(Clock, '/clock', 10)
+        self.commands: list[TwistStamped] = []
+        self.node.create_subscription(TwistStamped, f'/{namespace}/cmd_vel',
+                                      self.commands.append, 10)
+        self.pubs: dict[str, object] = {}
+
+    def pub(self, topic, msg_type):
+        if topic not in self.pubs:
+            self.pubs[topic] = self.node.create_publisher(msg_type, topic, 10)
+        return self.pubs[topic]
+
+    def set_time(self, t):
+        self.clock_pub.publish(Clock(clock=seconds_to_stamp(t)))
+
+
+def pose_msg(t, position, rpy=(0.0, 0.0, 0.0), frame='map'):
+    msg = PoseStamped()
+    msg.header.stamp = seconds_to_stamp(t)
+    msg.header.frame_id = frame
+    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = (float(v) for v in position)
+    q = quaternion_from_rpy(*rpy)
+    o = msg.pose.orientation
+    o.x, o.y, o.z, o.w = (float(v) for v in q)
+    return msg
+
+
+def spin_until(executor, predicate, timeout_s=5.0):
+    import time
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.02)
+        if predicate():
+            return True
+    return False
+
+
+def command_of(msg: TwistStamped) -> np.ndarray:
+    t = msg.twist
+    return np.array([t.linear.x, t.linear.y, t.linear.z, t.angular.z])
+
+
+@pytest.fixture
+def front(ros_context):
+    from collab_uav_control.front_autopilot_node import FrontAutopilotNode
+    steady = FakeSteadyClock()
+    node = FrontAutopilotNode(context=ros_context, namespace='front', steady_clock=steady,
+                              parameter_overrides=[Parameter('use_sim_time', value=True),
+                                                   Parameter('input_timeout_s', value=0.5)])
+    harness = Harness(ros_context, 'front')
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(node)
+    executor.add_node(harness.node)
+    yield node, harness, executor, steady
+    executor.shutdown()
+    node.destroy_node()
+    harness.node.destroy_node()
+
+
+def test_front_reference_gives_the_lqr_command(front):
+    node, h, ex, steady = front
+    h.set_time(1.0)
+    h.pub('/front/reference', PoseStamped).publish(pose_msg(1.0, (1.0, 0.5, 1.5)))
+    spin_until(ex, lambda: node.references.has_any())
+    h.pub('/mocap/front/pose', PoseStamped).publish(pose_msg(1.0, (0.0, 0.0, 1.0)))
+    assert spin_until(ex, lambda: node.commands_published > node.hover_commands)
+    assert spin_until(ex, lambda: any(np.any(command_of(m) != 0) for m in h.commands))
+    got = next(command_of(m) for m in h.commands if np.any(command_of(m) != 0))
+    expected_core = FrontAutopilot(vehicle_gains('front', 1.0), 0.065)
+    expected = expected_core.step(np.array([1.0, 0.5, 1.5, 0.0]),
+                                  VehicleState(np.array([0.0, 0.0, 1.0]), np.zeros(3),
+                                               np.zeros(3), np.zeros(3)))
+    np.testing.assert_allclose(got, expected, atol=1e-9)
+    # Reference ahead, to the left and above: tilt forward, tilt left, climb (REP 103 signs).
+    assert got[0] > 0 and got[1] > 0 and got[2] > 0
+    lqr_msgs = [m for m in h.commands if np.any(command_of(m) != 0)]
+    assert lqr_msgs[0].header.stamp.sec == 1  # stamped with the measurement time
+
+
+def test_front_stale_state_gives_hover_then_resumes(front):
+    node, h, ex, steady = front
+    h.set_time(1.0)
+    h.pub('/front/reference', PoseStamped).publish(pose_msg(1.0, (1.0, 0.0, 1.0)))
+    h.pub('/mocap/front/pose', PoseStamped).publish(pose_msg(1.0, (0.0, 0.0, 1.0)))
+    assert spin_until(ex, lambda: len(h.commands) > 0 and command_of(h.commands[-1])[0] > 0)
+    steady.t += 1.0  # no state for 1 s of steady time
+    n = len(h.commands)
+    assert spin_until(ex, lambda: len(h.commands) > n and
+                      np.all(command_of(h.commands[-1]) == 0.0))
+    assert node.hover_commands >= 1
+    assert 'stale: state' in node.hover_reasons()
+    h.set_time(2.0)
+    h.pub('/mocap/front/pose', PoseStamped).publish(pose_msg(2.0, (0.0, 0.0, 1.0)))
+    assert spin_until(ex, lambda: command_of(h.commands[-1])[0] > 0)
+
+
+def test_front_nan_state_is_rejected_and_never_reaches_the_wire(front):
+    node, h, ex, steady = front
+    h.set_time(1.0)
+    h.pub('/front/reference', PoseStamped).publish(pose_msg(1.0, (1.0, 0.0, 1.0)))
+    spin_until(ex, lambda: node.references.has_any())
+    h.pub('/mocap/front/pose', PoseStamped).publish(pose_msg(1.0, (math.nan, 0.0, 1.0)))
+    assert spin_until(ex, lambda: node.guard.rejected['state'] == 1)
+    steady.t += 1.0
+    assert spin_until(ex, lambda: len(h.commands) > 0)
+    for msg in h.commands:
+        c = command_of(msg)
+        assert np.all(np.isfinite(c)) and np.all(c == 0.0)
+
+
+def test_front_without_reference_hovers(front):
+    node, h, ex, steady = front
+    h.set_time(1.0)
+    h.pub('/mocap/front/pose', PoseStamped).publish(pose_msg(1.0, (0.0, 0.0, 1.0)))
+    assert spin_until(ex, lambda: len(h.commands) > 0)
+    assert np.all(command_of(h.commands[-1]) == 0.0)
+    assert 'no reference yet' in node.hover_reasons()
+
+
+@pytest.fixture
+def rear_factory(ros_context):
+    created = []
+
+    def make(source):
+        from collab_uav_control.rear_controller_node import RearControllerNode
+        steady = FakeSteadyClock()
+        node = RearControllerNode(context=ros_context, namespace='rear', steady_clock=steady,
+                                  parameter_overrides=[Parameter('use_sim_time', value=True),
+                                                       Parameter('state_source', value=source)])
+        harness = Harness(ros_context, 'rear')
+        executor = SingleThreadedExecutor(context=ros_context)
+        executor.add_node(node)
+        executor.add_node(harness.node)
+        created.append((executor, node, harness))
+        return node, harness, executor, steady
+
+    yield make
+    for executor, node, harness in created:
+        executor.shutdown()
+        node.destroy_node()
+        harness.node.destroy_node()
+
+
+def test_rear_mocap_mode_holds_the_relative_reference(rear_factory):
+    node, h, ex, steady = rear_factory('mocap')
+    h.set_time(2.0)
+    # The front UAV is 4.0 m ahead and 0.2 m to the left: 0.5 m too far for the 3.5 m reference.
+    h.pub('/mocap/front/pose', PoseStamped).publish(pose_msg(2.0, (4.0, 0.2, 1.0)))
+    h.pub('/mocap/rear/pose', PoseStamped).publish(pose_msg(2.0, (0.0, 0.0, 1.0)))
+    assert spin_until(ex, lambda: any(np.any(command_of(m) != 0) for m in h.commands))
+    got = next(command_of(m) for m in h.commands if np.any(command_of(m) != 0))
+    core = RearController(vehicle_gains('rear', 1.0), 0.065)
+    expected = core.step(np.array([3.5, 0.0, 0.0]),
+                         RelativeState(np.array([4.0, 0.2, 0.0]), np.zeros(3), np.zeros(2),
+                                       np.zeros(2), math.atan2(0.2, 4.0)))
+    np.testing.assert_allclose(got, expected, atol=1e-9)
+    # Follow the front UAV: tilt forward, tilt left, yaw left towards it.
+    assert got[0] > 0 and got[1] > 0 and got[3] > 0
+
+
+def test_rear_mocap_waits_for_both_poses_of_one_instant(rear_factory):
+    node, h, ex, steady = rear_factory('mocap')
+    h.set_time(2.0)
+    h.pub('/mocap/front/pose', PoseStamped).publish(pose_msg(2.0, (4.0, 0.0, 1.0)))
+    h.pub('/mocap/rear/pose', PoseStamped).publish(pose_msg(1.935, (0.0, 0.0, 1.0)))
+    spin_until(ex, lambda: False, timeout_s=0.3)
+    assert all(np.all(command_of(m) == 0.0) for m in h.commands)
+
+
+def test_rear_camera_mode_uses_the_observer_outputs(rear_factory):
+    node, h, ex, steady = rear_factory('camera')
+    h.set_time(3.0)
+    imu = Imu()
+    imu.header.stamp = seconds_to_stamp(3.0)
+    imu.orientation.w = 1.0
+    h.pub('/rear/imu', Imu).publish(imu)
+    vel = TwistWithCovarianceStamped()
+    vel.header.stamp = seconds_to_stamp(3.0)
+    h.pub('/rear/relative_velocity', TwistWithCovarianceStamped).publish(vel)
+    spin_until(ex, lambda: node._imu is not None and node._velocity is not None)
+    rel = PoseWithCovarianceStamped()
+    rel.header.stamp = seconds_to_stamp(3.0)
+    rel.pose.pose.position.x = 2.0  # closer than the 3.5 m reference: back off
+    rel.pose.pose.orientation.w = 1.0
+    h.pub('/rear/relative_pose', PoseWithCovarianceStamped).publish(rel)
+    assert spin_until(ex, lambda: len(h.commands) > 0 and command_of(h.commands[-1])[0] != 0)
+    assert command_of(h.commands[-1])[0] < 0
+
+
+def test_unknown_parameter_stops_the_node_naming_the_key(ros_context):
+    from collab_uav_common.errors import ConfigError
+    from collab_uav_control.front_autopilot_node import FrontAutopilotNode
+    with pytest.raises(ConfigError, match="'yaw_gian'"):
+        FrontAutopilotNode(context=ros_context, namespace='front',
+                           parameter_overrides=[Parameter('yaw_gian', value=1.0)])
+
+
+def test_wrong_type_stops_the_node_naming_the_key(ros_context):
+    from collab_uav_common.errors import ConfigError
+    from collab_uav_control.rear_controller_node import RearControllerNode
+    with pytest.raises(ConfigError, match="'relative_reference_m'.*expected a list"):
+        RearControllerNode(context=ros_context, namespace='rear',
+                           parameter_overrides=[Parameter('relative_reference_m', value='far')])
+
+
+def test_bad_params_file_exits_with_a_message_naming_file_and_key(tmp_path, domain_id):
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+    bad = tmp_path / 'bad_front.yaml'
+    bad.write_text('/**/front_autopilot:\n  ros__parameters:\n    input_timeout_s: -1.0\n')
+    exe = Path(sys.executable).parent / 'front_autopilot'
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
+    result = subprocess.run([str(exe), '--ros-args', '-r', '__ns:=/front', '--params-file',
+                             str(bad)], capture_output=True, text=True, timeout=60, env=env)
+    assert result.returncode == 2
+    assert str(bad) in result.stderr and "'input_timeout_s'" in result.stderr
+    assert 'below the minimum' in result.stderr
