@@ -25,7 +25,6 @@ setup(
     extras_require={'test': ['pytest']},
     entry_points={
         'console_scripts': [
-
         ],
     },
 )

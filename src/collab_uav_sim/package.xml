@@ -21,6 +21,8 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-opencv</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>ardrone_bridge</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

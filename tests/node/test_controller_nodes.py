@@ -139,19 +139,19 @@ def test_front_nan_state_is_rejected_and_never_reaches_the_wire(front):
     spin_until(ex, lambda: node.references.has_any())
     h.pub('/mocap/front/pose', PoseStamped).publish(pose_msg(1.0, (math.nan, 0.0, 1.0)))
     assert spin_until(ex, lambda: node.guard.rejected['state'] == 1)
-    steady.t += 1.0
-    assert spin_until(ex, lambda: len(h.commands) > 0)
+    spin_until(ex, lambda: False, timeout_s=0.2)
+    assert node.commands_published == 0  # nothing computed from a NaN state
     for msg in h.commands:
         c = command_of(msg)
         assert np.all(np.isfinite(c)) and np.all(c == 0.0)
 
 
-def test_front_without_reference_hovers(front):
+def test_front_without_reference_sends_no_lqr_command(front):
     node, h, ex, steady = front
     h.set_time(1.0)
     h.pub('/mocap/front/pose', PoseStamped).publish(pose_msg(1.0, (0.0, 0.0, 1.0)))
-    assert spin_until(ex, lambda: len(h.commands) > 0)
-    assert np.all(command_of(h.commands[-1]) == 0.0)
+    spin_until(ex, lambda: False, timeout_s=0.3)
+    assert all(np.all(command_of(m) == 0.0) for m in h.commands)
     assert 'no reference yet' in node.hover_reasons()
 
 

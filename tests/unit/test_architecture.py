@@ -14,8 +14,9 @@ ROOT = Path(__file__).resolve().parents[2]
 SRC = ROOT / 'src'
 PACKAGES = sorted(p.name for p in SRC.iterdir() if (p / 'package.xml').is_file())
 
-# Modules allowed to import rclpy and message packages: nodes, ROS adapters and command-line tools.
-ROS_MODULE = re.compile(r'(_node\.py$|/ros/|/tools/|/cli\.py$|_cli_ros\.py$)')
+# Modules allowed to import rclpy and message packages: nodes (*_node.py), message conversions
+# (*_messages.py), ROS adapters (ros/), command-line tools (tools/, cli.py).
+ROS_MODULE = re.compile(r'(_node\.py$|_messages\.py$|/ros/|/tools/|/cli\.py$)')
 BLOCKED = ['rclpy', 'std_msgs', 'geometry_msgs', 'sensor_msgs', 'nav_msgs', 'diagnostic_msgs',
            'rosgraph_msgs', 'builtin_interfaces', 'rcl_interfaces']
 

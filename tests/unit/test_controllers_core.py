@@ -136,3 +136,12 @@ def test_reference_schedule_applies_references_at_their_stamp():
     assert s.at(2.0)[0] == 0.5 and s.at(4.99)[0] == 0.5 and s.at(5.0)[0] == 1.0
     s.add(0.0, np.array([7.0]))  # unstamped: at once
     assert s.at(0.0)[0] == 7.0
+
+
+def test_pose_differentiator_ignores_a_repeated_sample():
+    d = PoseDifferentiator(tau_s=0.0)
+    d.update(0.0, np.zeros(3), np.zeros(3))
+    d.update(0.1, np.array([0.1, 0, 0]), np.zeros(3))
+    d.update(0.1, np.array([0.1, 0, 0]), np.zeros(3))
+    assert d.restarts == 0
+    np.testing.assert_allclose(d.velocity_mps, [1.0, 0, 0])

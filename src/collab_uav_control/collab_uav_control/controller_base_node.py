@@ -20,8 +20,8 @@ class ControllerNode(Node):
 
     Subclasses compute a command when their state input arrives (event-driven: no waiting for a
     timer tick) and call :meth:`publish_command`. A steady-clock watchdog publishes hover at the
-    control period while any state input is stale or invalid, so ``/clock`` stopping or a dead
-    estimator cannot leave an old command on the wire.
+    control period while any state input is stale or invalid (once it has commanded at all), so
+    ``/clock`` stopping or a dead estimator cannot leave an old command on the wire.
     """
 
     def setup_control(self, state_inputs: list[str], *, control_period_s: float,
@@ -42,6 +42,7 @@ class ControllerNode(Node):
         self.hover_commands = 0
         self.last_command = HOVER.copy()
         self._last_command_stamp_s: float | None = None
+        self._last_command_msg: TwistStamped | None = None
         self._was_hovering_for: tuple[str, ...] = ()
         self.create_timer(control_period_s, self._watchdog, clock=self._steady)
         self.create_timer(diagnostics_period_s, self.publish_diagnostics, clock=self._steady)
@@ -54,20 +55,30 @@ class ControllerNode(Node):
         msg.header.frame_id = self.get_namespace().strip('/') + '/base_link'
         conversions.fill_twist_command(msg, clamp_command(command))
         self.cmd_pub.publish(msg)
+        self._last_command_msg = msg
         self.commands_published += 1
         self.last_command = clamp_command(command)
 
-    def due(self, stamp_s: float) -> bool:
-        """True when a state sample stamped ``stamp_s`` should produce a command.
+    def due(self, stamp_s: float) -> str:
+        """What a state sample stamped ``stamp_s`` should do: 'new', 'repeat' or 'skip'.
 
-        At most one command per control period (by measurement time); a time jump backwards (a
-        reset, a looped bag) restarts the schedule.
+        'new': compute a command (at most one per control period, by measurement time; a time
+        jump backwards, from a reset or a looped bag, restarts the schedule). 'repeat': the same
+        sample again (a lockstep simulator re-sends a period's state when it did not get our
+        command, e.g. during discovery): re-send the command computed for it. 'skip': too soon.
         """
         last = self._last_command_stamp_s
+        if last is not None and abs(stamp_s - last) < 1e-9:
+            return 'repeat'
         if last is None or stamp_s < last or stamp_s - last >= 0.5 * self.control_period_s:
             self._last_command_stamp_s = stamp_s
-            return True
-        return False
+            return 'new'
+        return 'skip'
+
+    def repeat_last_command(self) -> None:
+        """Re-send the last command message unchanged (same stamp, same values)."""
+        if self._last_command_msg is not None:
+            self.cmd_pub.publish(self._last_command_msg)
 
     def hover_reasons(self) -> tuple[str, ...]:
         """Why the controller cannot act now (stale state inputs, missing reference); () if it can."""
@@ -75,17 +86,20 @@ class ControllerNode(Node):
 
     def _watchdog(self) -> None:
         reasons = self.hover_reasons()
-        if reasons:
-            if reasons != self._was_hovering_for:
-                self.get_logger().warning('hover: ' + ', '.join(reasons))
+        # Hover replaces a command that was on the wire; before the first command there is
+        # nothing to replace (and a lockstep simulator must only see commands computed from its
+        # state), so the watchdog starts once the controller has commanded.
+        if reasons and self.commands_published > 0:
             self.hover_commands += 1
             self.publish_command(HOVER)
             core = getattr(self, 'core', None)
             if core is not None:  # the model's rate states need the command actually applied
                 core.note_applied(HOVER)
-        elif self._was_hovering_for:
-            self.get_logger().info('inputs fresh again: resuming control')
         if reasons != self._was_hovering_for:
+            if reasons:
+                self.get_logger().warning('cannot control, hover: ' + ', '.join(reasons))
+            else:
+                self.get_logger().info('inputs fresh: controlling')
             self._was_hovering_for = reasons
             self.publish_diagnostics()
 

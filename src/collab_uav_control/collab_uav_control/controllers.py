@@ -285,8 +285,8 @@ class PoseDifferentiator:
     """Velocity and body rates from successive poses (motion capture gives poses only).
 
     Finite differences at the sample interval followed by a first-order low-pass with time
-    constant ``tau_s``; the first sample gives zero velocity. A time step ≤ 0 (a reset or a looped
-    bag) restarts the differentiator.
+    constant ``tau_s``; the first sample gives zero velocity. A repeated sample is ignored; a time
+    step backwards (a reset or a looped bag) restarts the differentiator.
     """
 
     def __init__(self, tau_s: float = 0.1):
@@ -303,7 +303,9 @@ class PoseDifferentiator:
         a = np.asarray(rpy_rad, dtype=float)
         if self._last is not None:
             dt = t_s - self._last[0]
-            if dt <= 0.0:
+            if abs(dt) < 1e-9:
+                return  # the same sample again (a re-sent message): nothing new to learn
+            if dt < 0.0:
                 self.restarts += 1
                 self._last = None
         if self._last is None:

@@ -130,9 +130,13 @@ class FrontAutopilotNode(ControllerNode):
         self.guard.mark_fresh('state')
         t_s = stamp.nanoseconds * 1e-9
         reference = self.references.at(t_s)
-        if reference is None or not self.due(t_s):
+        if reference is None:
             return
-        self.publish_command(self.core.step(reference, state), stamp)
+        action = self.due(t_s)
+        if action == 'repeat':
+            self.repeat_last_command()
+        elif action == 'new':
+            self.publish_command(self.core.step(reference, state), stamp)
 
     def diagnostic_values(self) -> dict[str, object]:
         values = super().diagnostic_values()

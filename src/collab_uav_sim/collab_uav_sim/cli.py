@@ -12,6 +12,12 @@ import sys
 SUBCOMMANDS: dict[str, tuple[str, str, str]] = {
     'gains': ('collab_uav_control.gains_cli', 'run',
               "print the LQR gains next to the paper's Tables 3 and 4"),
+    'mission': ('collab_uav_sim.tools.mission', 'run',
+                'fly a scenario through the node graph in simulation and record a bag'),
+    'report': ('collab_uav_sim.report', 'run',
+               "the paper's figures of merit from a bag: metrics.json, report.md, plots"),
+    'topic': ('collab_uav_sim.tools.topic', 'run', 'list, info, echo, hz: like `ros2 topic`'),
+    'replay': ('collab_uav_sim.tools.replay', 'run', 'republish a bag with its timing'),
     'demo': ('collab_uav_sim.demo', 'run', 'what `make demo` runs'),
 }
 

@@ -10,6 +10,8 @@ front_state: mocap
 relative_state: mocap
 relative_reference_m: [3.5, 0.0, 0.0]
 initial: {airborne: true, height_m: 1.0, yaw_rad: 0.0}
+# The world origin is the load centre at start: the front UAV starts at (1.75, 0, 1) m, the rear UAV
+# at (-1.75, 0, 1) m (config/sim.yaml).
 references:
-  - {t_s: 0.0, position_m: [0.0, 0.0, 1.0], yaw_rad: 0.0}
-  - {t_s: 5.0, position_m: [1.0, 0.0, 1.0], yaw_rad: 0.0}
+  - {t_s: 0.0, position_m: [1.75, 0.0, 1.0], yaw_rad: 0.0}
+  - {t_s: 5.0, position_m: [2.75, 0.0, 1.0], yaw_rad: 0.0}

@@ -1,0 +1,380 @@
+"""Validated simulator configuration (``config/sim.yaml``) as frozen dataclasses.
+
+Every key of the file maps to one field here; an unknown key, a missing key or a wrong type raises
+:class:`collab_uav_common.errors.ConfigError` naming the file and the key. Units are SI, frames
+REP 103 (world ENU with z = 0 on the floor, bodies FLU).
+"""
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass, field, replace
+from os import PathLike
+from pathlib import Path
+from typing import Any
+
+from collab_uav_common.config import config_path, load_yaml
+from collab_uav_common.errors import ConfigError
+
+from collab_uav_sim.inner_loop import InnerLoopError, InnerLoopParams, VehicleLimits
+
+
+@dataclass(frozen=True)
+class WindConfig:
+    """Wind: mean (m/s, world ENU) plus first-order (OU) horizontal gusts (m/s std, s)."""
+
+    enabled: bool = False
+    mean: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    gust_sigma: float = 0.3
+    gust_time_constant: float = 2.0
+
+
+@dataclass(frozen=True)
+class PhysicsConfig:
+    """Integration settings. control_period s; substeps RK4 steps per period; Baumgarte w rad/s."""
+
+    gravity: float = 9.80665
+    control_period: float = 0.065
+    substeps: int = 4
+    baumgarte_frequency: float = 10.0
+    baumgarte_damping: float = 1.0
+    wind: WindConfig = field(default_factory=WindConfig)
+
+
+@dataclass(frozen=True)
+class VehicleConfig:
+    """AR.Drone 2.0 vehicle parameters (see config/sim.yaml for units).
+
+    ``drag`` is ``'model'`` (derive the linear drag per unit mass from the identified speed poles)
+    or a pair (body-heading x, y) in 1/s. ``tilt_force_gain`` is ``'model'`` (ratio of the
+    identified high-frequency speed gain to g, which reproduces the DevKit θ→u transfer function
+    exactly) or a number or pair (1.0 = the horizontal thrust component of a rigid body).
+    """
+
+    mass: float = 0.42
+    inertia: tuple[float, float, float] = (2.2e-3, 2.9e-3, 5.3e-3)
+    euler_angle_max: float = math.radians(12.0)
+    control_vz_max: float = 0.7
+    control_yaw: float = math.radians(100.0)
+    vz_feedback_gain: float = 8.0
+    vz_integral_gain: float = 16.0
+    drag: str | tuple[float, float] = 'model'
+    tilt_force_gain: str | tuple[float, float] = 'model'
+    takeoff_altitude: float = 1.0
+    takeoff_climb_rate: float = 0.5
+    landing_descent_rate: float = 0.4
+    emergency_tilt: float = 1.0
+    inner_loop_model: str = 'ardrone_model'
+
+    @property
+    def limits(self) -> VehicleLimits:
+        """The firmware limits that scale the cmd_vel fractions."""
+        return VehicleLimits(self.euler_angle_max, self.control_vz_max, self.control_yaw)
+
+
+@dataclass(frozen=True)
+class LoadConfig:
+    """Rigid load: a thin-walled tube along its body x axis (kg, m, rad)."""
+
+    mass: float = 0.1
+    length: float = 4.0
+    radius: float = 0.01
+    initial_xy: tuple[float, float] = (0.0, 0.0)
+    initial_yaw: float = 0.0
+
+    @property
+    def inertia(self) -> tuple[float, float, float]:
+        """Principal inertias of a thin-walled tube about its centre, kg m^2 (x = axis)."""
+        m, L, r = self.mass, self.length, self.radius
+        return (m * r * r, m * (L * L / 12.0 + r * r / 2.0), m * (L * L / 12.0 + r * r / 2.0))
+
+
+@dataclass(frozen=True)
+class UavConfig:
+    """One UAV: name (ROS namespace), attachment rho_i (m, load body), link length (m), ultrasound
+    burst frequency (Hz; equal frequencies on two UAVs interfere)."""
+
+    name: str
+    attachment: tuple[float, float, float]
+    link_length: float = 0.5
+    ultrasound_frequency: float = 25.0
+
+
+@dataclass(frozen=True)
+class ImuConfig:
+    """IMU noise (rad, rad/s, m/s^2) and biases; yaw_drift in rad/sqrt(s)."""
+
+    attitude_noise: float = 0.003
+    attitude_bias_sigma: float = 0.005
+    yaw_drift: float = 0.002
+    gyro_noise: float = 0.01
+    gyro_bias_sigma: float = 0.005
+    accel_noise: float = 0.08
+    accel_bias_sigma: float = 0.1
+
+
+@dataclass(frozen=True)
+class OpticalFlowConfig:
+    """Optical-flow velocity: rate Hz, noise m/s, bias m/s and m/s/sqrt(s), min altitude m."""
+
+    rate_hz: float = 60.0
+    noise: float = 0.03
+    bias_initial_sigma: float = 0.02
+    bias_random_walk: float = 0.005
+    min_altitude: float = 0.15
+
+
+@dataclass(frozen=True)
+class UltrasoundConfig:
+    """Ultrasound altimeter: noise m, range m, cross-interference switch and probability."""
+
+    noise: float = 0.005
+    min_range: float = 0.2
+    max_range: float = 6.0
+    interference: bool = True
+    interference_probability: float = 0.15
+
+
+@dataclass(frozen=True)
+class BatteryConfig:
+    """Battery: publish rate Hz, initial %, endurance (s from 100 % to 0 %) flying and idle."""
+
+    rate_hz: float = 1.0
+    initial_percent: float = 100.0
+    flight_endurance: float = 720.0
+    idle_endurance: float = 7200.0
+
+
+@dataclass(frozen=True)
+class MocapConfig:
+    """Motion capture: period s, noise m and rad."""
+
+    period: float = 0.065
+    position_noise: float = 0.001
+    attitude_noise: float = 0.002
+
+
+@dataclass(frozen=True)
+class SensorsConfig:
+    """All sensors; navdata_mode 'full' (IMU 200 Hz) or 'demo' (15 Hz)."""
+
+    navdata_mode: str = 'full'
+    imu: ImuConfig = field(default_factory=ImuConfig)
+    optical_flow: OpticalFlowConfig = field(default_factory=OpticalFlowConfig)
+    ultrasound: UltrasoundConfig = field(default_factory=UltrasoundConfig)
+    battery: BatteryConfig = field(default_factory=BatteryConfig)
+    mocap: MocapConfig = field(default_factory=MocapConfig)
+
+    @property
+    def imu_rate_hz(self) -> float:
+        """Navdata (IMU) rate: 200 Hz full, 15 Hz demo."""
+        return 200.0 if self.navdata_mode == 'full' else 15.0
+
+
+def _default_uavs() -> tuple[UavConfig, ...]:
+    return (UavConfig('front', (1.75, 0.0, 0.0), 0.5, 25.0),
+            UavConfig('rear', (-1.75, 0.0, 0.0), 0.5, 22.22))
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """The whole simulator configuration; defaults = the paper's two-UAV case."""
+
+    physics: PhysicsConfig = field(default_factory=PhysicsConfig)
+    vehicle: VehicleConfig = field(default_factory=VehicleConfig)
+    load: LoadConfig = field(default_factory=LoadConfig)
+    uavs: tuple[UavConfig, ...] = field(default_factory=_default_uavs)
+    initial_flight_state: str = 'landed'
+    sensors: SensorsConfig = field(default_factory=SensorsConfig)
+    source: str = '<defaults>'
+
+    def __post_init__(self) -> None:
+        src = self.source
+        if not 1 <= len(self.uavs) <= 4:
+            raise ConfigError(f'need 1 to 4 UAVs, got {len(self.uavs)}', source=src, key='uavs')
+        names = [u.name for u in self.uavs]
+        if len(set(names)) != len(names):
+            raise ConfigError(f'UAV names must be unique, got {names}', source=src, key='uavs')
+        if self.initial_flight_state not in ('landed', 'hovering'):
+            raise ConfigError("must be 'landed' or 'hovering'", source=src,
+                              key='initial_flight_state')
+        if self.sensors.navdata_mode not in ('full', 'demo'):
+            raise ConfigError("must be 'full' or 'demo'", source=src, key='sensors.navdata_mode')
+        positive = {
+            'physics.gravity': self.physics.gravity,
+            'physics.control_period': self.physics.control_period,
+            'physics.baumgarte_frequency': self.physics.baumgarte_frequency,
+            'vehicle.mass': self.vehicle.mass, 'load.mass': self.load.mass,
+            'load.length': self.load.length, 'load.radius': self.load.radius,
+            'vehicle.takeoff_altitude': self.vehicle.takeoff_altitude,
+            'vehicle.takeoff_climb_rate': self.vehicle.takeoff_climb_rate,
+            'vehicle.landing_descent_rate': self.vehicle.landing_descent_rate,
+            'vehicle.vz_feedback_gain': self.vehicle.vz_feedback_gain,
+            'vehicle.vz_integral_gain': self.vehicle.vz_integral_gain,
+            'vehicle.euler_angle_max': self.vehicle.euler_angle_max,
+            'vehicle.control_vz_max': self.vehicle.control_vz_max,
+            'vehicle.control_yaw': self.vehicle.control_yaw,
+            'sensors.optical_flow.rate_hz': self.sensors.optical_flow.rate_hz,
+            'sensors.battery.rate_hz': self.sensors.battery.rate_hz,
+            'sensors.mocap.period': self.sensors.mocap.period,
+        }
+        for u in self.uavs:
+            positive[f'uavs.{u.name}.link_length'] = u.link_length
+            positive[f'uavs.{u.name}.ultrasound_frequency'] = u.ultrasound_frequency
+        for key, value in positive.items():
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ConfigError(f'must be a positive number, got {value!r}', source=src, key=key)
+        if not (isinstance(self.physics.substeps, int) and self.physics.substeps >= 1):
+            raise ConfigError('must be an integer >= 1', source=src, key='physics.substeps')
+        if any(v <= 0 for v in self.vehicle.inertia) or len(self.vehicle.inertia) != 3:
+            raise ConfigError('need 3 positive principal moments', source=src,
+                              key='vehicle.inertia')
+        p = self.sensors.ultrasound.interference_probability
+        if not 0.0 <= p <= 1.0:
+            raise ConfigError('must be in [0, 1]', source=src,
+                              key='sensors.ultrasound.interference_probability')
+
+    @property
+    def n(self) -> int:
+        """Number of UAVs."""
+        return len(self.uavs)
+
+    @property
+    def substep(self) -> float:
+        """Integration step, s."""
+        return self.physics.control_period / self.physics.substeps
+
+    def inner_loop_params(self) -> InnerLoopParams:
+        """Identified inner-loop model: ``config/<vehicle.inner_loop_model>.yaml`` if it exists
+        (and the name is not empty), else the DevKit defaults."""
+        name = self.vehicle.inner_loop_model
+        if not name:
+            return InnerLoopParams()
+        try:
+            path = config_path(name)
+        except ConfigError:
+            return InnerLoopParams()
+        try:
+            return InnerLoopParams.from_model_yaml(path)
+        except InnerLoopError as err:
+            raise ConfigError(str(err), source=str(path)) from None
+
+    def with_overrides(self, **changes: Any) -> SimConfig:
+        """Copy with top-level fields replaced (``dataclasses.replace``)."""
+        return replace(self, **changes)
+
+
+# ------------------------------------------------------------------------------------- loading
+def _build(cls: type, data: Any, src: str, prefix: str) -> Any:
+    """Build dataclass ``cls`` from mapping ``data`` checking keys and simple types."""
+    if data is None:
+        return cls()
+    if not isinstance(data, dict):
+        raise ConfigError('expected a mapping', source=src, key=prefix.rstrip('.'))
+    fields = cls.__dataclass_fields__
+    kwargs: dict[str, Any] = {}
+    for key, value in data.items():
+        if key not in fields:
+            raise ConfigError(f'unknown key (allowed: {", ".join(sorted(fields))})', source=src,
+                              key=prefix + str(key))
+        default = getattr(cls(), key) if key != 'name' else ''
+        kwargs[key] = _coerce(value, default, src, prefix + key)
+    return cls(**kwargs)
+
+
+def _coerce(value: Any, default: Any, src: str, key: str) -> Any:
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise ConfigError(f'expected a boolean, got {value!r}', source=src, key=key)
+        return value
+    if isinstance(default, int) and not isinstance(default, bool) and key.endswith('substeps'):
+        if not isinstance(value, int) or isinstance(value, bool):
+            raise ConfigError(f'expected an integer, got {value!r}', source=src, key=key)
+        return value
+    if isinstance(default, float):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f'expected a number, got {value!r}', source=src, key=key)
+        if not math.isfinite(float(value)):
+            raise ConfigError('must be finite', source=src, key=key)
+        return float(value)
+    if isinstance(default, tuple):
+        if isinstance(value, str) and key.endswith(('drag', 'tilt_force_gain')):
+            return value
+        if isinstance(value, (int, float)) and key.endswith('tilt_force_gain'):
+            return (float(value), float(value))
+        if not isinstance(value, list) or len(value) != len(default) or not all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+            raise ConfigError(f'expected a list of {len(default)} numbers, got {value!r}',
+                              source=src, key=key)
+        return tuple(float(v) for v in value)
+    if isinstance(default, str):
+        if key.endswith(('drag', 'tilt_force_gain')):
+            if value == 'model':
+                return value
+            if isinstance(value, (int, float)) and not isinstance(value, bool):
+                return (float(value), float(value))
+            if isinstance(value, list) and len(value) == 2:
+                return tuple(float(v) for v in value)
+            raise ConfigError("expected 'model', a number or two numbers", source=src, key=key)
+        if value is None:
+            return ''
+        if not isinstance(value, str):
+            raise ConfigError(f'expected a string, got {value!r}', source=src, key=key)
+        return value
+    return value
+
+
+def sim_config_from_mapping(data: dict[str, Any], source: str = '<mapping>') -> SimConfig:
+    """Build a :class:`SimConfig` from a parsed sim.yaml mapping (missing sections = defaults)."""
+    allowed = {'physics', 'vehicle', 'load', 'uavs', 'initial_flight_state', 'sensors'}
+    for key in data:
+        if key not in allowed:
+            raise ConfigError(f'unknown key (allowed: {", ".join(sorted(allowed))})',
+                              source=source, key=str(key))
+    phys = dict(data.get('physics') or {})
+    wind = _build(WindConfig, phys.pop('wind', None), source, 'physics.wind.')
+    physics = replace(_build(PhysicsConfig, phys, source, 'physics.'), wind=wind)
+    sens = dict(data.get('sensors') or {})
+    parts = {}
+    for name, cls in (('imu', ImuConfig), ('optical_flow', OpticalFlowConfig),
+                      ('ultrasound', UltrasoundConfig), ('battery', BatteryConfig),
+                      ('mocap', MocapConfig)):
+        parts[name] = _build(cls, sens.pop(name, None), source, f'sensors.{name}.')
+    sensors = replace(_build(SensorsConfig, sens, source, 'sensors.'), **parts)
+    uavs_raw = data.get('uavs')
+    if uavs_raw is None:
+        uavs = _default_uavs()
+    else:
+        if not isinstance(uavs_raw, list) or not uavs_raw:
+            raise ConfigError('expected a non-empty list of UAVs', source=source, key='uavs')
+        built = []
+        for i, entry in enumerate(uavs_raw):
+            if not isinstance(entry, dict) or not isinstance(entry.get('name'), str):
+                raise ConfigError('each UAV needs a string name', source=source, key=f'uavs[{i}]')
+            if 'attachment' not in entry:
+                raise ConfigError('missing', source=source, key=f'uavs[{i}].attachment')
+            proto = UavConfig(entry['name'], (0.0, 0.0, 0.0))
+            kw: dict[str, Any] = {'name': entry['name']}
+            for key, value in entry.items():
+                if key == 'name':
+                    continue
+                if key not in UavConfig.__dataclass_fields__:
+                    raise ConfigError('unknown key (allowed: attachment, link_length, name, '
+                                      'ultrasound_frequency)', source=source,
+                                      key=f'uavs[{i}].{key}')
+                kw[key] = _coerce(value, getattr(proto, key), source, f'uavs[{i}].{key}')
+            built.append(UavConfig(**kw))
+        uavs = tuple(built)
+    state = data.get('initial_flight_state', 'landed')
+    return SimConfig(physics=physics, vehicle=_build(VehicleConfig, data.get('vehicle'), source,
+                                                     'vehicle.'),
+                     load=_build(LoadConfig, data.get('load'), source, 'load.'), uavs=uavs,
+                     initial_flight_state=state, sensors=sensors, source=source)
+
+
+def load_sim_config(path: str | PathLike[str] | None = None) -> SimConfig:
+    """Load ``config/sim.yaml`` (or the given file) into a validated :class:`SimConfig`."""
+    target: str | PathLike[str] = path if path is not None else 'sim'
+    data = load_yaml(target)
+    src = str(Path(path)) if path is not None else str(config_path('sim'))
+    return sim_config_from_mapping(copy.deepcopy(data), source=src)

@@ -1,0 +1,466 @@
+"""The simulator node: two AR.Drones and the load, their sensors, motion capture and ``/clock``.
+
+It offers each vehicle's interface of DESIGN.md in its namespace (``front``, ``rear``), publishes
+motion capture (``/mocap/<name>/pose``), ground truth (``/sim/<name>/pose``, ``/sim/load/pose``,
+``/sim/relative_pose``) and ``/clock``, and plays a scenario's references at their exact sim times.
+
+Lockstep mode (default): the simulator publishes the state of period k, then advances to k+1 only
+when every vehicle in ``lockstep_vehicles`` has sent a ``cmd_vel`` stamped with period k's time. If
+one does not within ``command_timeout_s`` (wall clock), it holds that vehicle's last command, counts
+and reports it. A period's outputs are re-sent every ``resend_period_s`` while waiting, so a lost
+message during discovery cannot stall the run. Real-time mode steps on the wall clock with the
+latest commands. A run is a pure function of the scenario and the seed.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from geometry_msgs.msg import PoseStamped, TwistStamped
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import BatteryState, CameraInfo, Image, Imu, Range
+from std_msgs.msg import Empty, String
+
+from collab_uav_common.errors import ConfigError
+from collab_uav_common.geometry import quaternion_from_rpy
+from collab_uav_common.params import param
+from collab_uav_common.ros import conversions, qos
+from collab_uav_common.ros.entry import run_node
+from collab_uav_common.ros.parameters import declare_config
+from collab_uav_sim import sim_messages as sm
+from collab_uav_sim.scenario import Scenario, load_scenario
+from collab_uav_sim.sim_setup import build_simulation
+
+NS_PER_S = 1_000_000_000
+
+
+def to_ns(t_s: float) -> int:
+    return int(round(t_s * NS_PER_S))
+
+
+@dataclass(frozen=True)
+class SimulatorConfig:
+    """Parameters of the simulator node (config/simulator.yaml)."""
+
+    scenario: str = param('', 'scenario name (config/scenarios/) or file; its references are '
+                          'played at exact sim times; empty: none', read_only=True)
+    seed: int = param(-1, "random seed (-1: the scenario's seed, or 0)", low=-1,
+                      high=2 ** 31 - 1, read_only=True)
+    mode: str = param('lockstep', 'lockstep (deterministic, as fast as the graph) or realtime',
+                      choices=('lockstep', 'realtime'), read_only=True)
+    sim_config_file: str = param('', 'simulator YAML (empty: the packaged config/sim.yaml)',
+                                 read_only=True)
+    lockstep_vehicles: list[str] = param(['front', 'rear'], 'vehicles whose cmd_vel each '
+                                         'lockstep period waits for', read_only=True)
+    command_timeout_s: float = param(2.0, 'lockstep: hold the last command of a vehicle whose '
+                                     'cmd_vel has not come after this wall time', unit='s',
+                                     low=0.01, high=60.0)
+    startup_timeout_s: float = param(30.0, 'lockstep: wall time allowed for the controllers to '
+                                     'appear before the first period', unit='s', low=0.1,
+                                     high=600.0)
+    resend_period_s: float = param(0.25, 'lockstep: re-send a period\'s outputs after this wall '
+                                   'time without all commands', unit='s', low=0.01, high=10.0)
+    realtime_factor: float = param(1.0, 'realtime mode: sim seconds per wall second', low=0.01,
+                                   high=100.0)
+    duration_s: float = param(0.0, 'stop advancing at this sim time (0: the scenario\'s '
+                              'duration, or never)', unit='s', low=0.0, high=1e6)
+    camera_enabled: bool = param(False, 'render and publish the rear UAV front camera',
+                                 read_only=True)
+    camera_vehicle: str = param('rear', 'vehicle that carries the camera', read_only=True)
+    camera_rate_hz: float = param(30.0, 'camera frame rate', unit='Hz', low=1.0, high=120.0,
+                                  read_only=True)
+    camera_latency_s: float = param(0.0, 'delay from exposure to publication of a frame '
+                                    '(stamps keep the exposure time)', unit='s', low=0.0,
+                                    high=1.0, read_only=True)
+    camera_hd: bool = param(False, 'render 1280x720 instead of 640x360', read_only=True)
+    publish_sensors: bool = param(True, 'publish imu, velocity, sonar_height, battery',
+                                  read_only=True)
+    diagnostics_period_s: float = param(1.0, 'diagnostics period (wall)', unit='s', low=0.05,
+                                        high=60.0)
+    wait_for_recorder: str = param('', 'lockstep: before the first period, wait until the node '
+                                   'of this name (a bag recorder) subscribes to the topics of '
+                                   'the run, so the bag holds them from t = 0', read_only=True)
+
+
+class SimulatorNode(Node):
+    """Thin adapter around :class:`collab_uav_sim.simulation.Simulation`."""
+
+    def __init__(self, **kwargs):
+        super().__init__('simulator', **kwargs)
+        self.config = declare_config(self, SimulatorConfig)
+        c = self.config
+        self.scenario: Scenario | None = load_scenario(c.scenario) if c.scenario else None
+        seed = c.seed if c.seed >= 0 else (self.scenario.seed if self.scenario else 0)
+        self.sim, self.sim_config = build_simulation(self.scenario, c.sim_config_file, seed)
+        self.names = list(self.sim.names)
+        for name in c.lockstep_vehicles:
+            if name not in self.names:
+                raise ConfigError(f'{name!r} is not a simulated vehicle ({", ".join(self.names)})',
+                                  key='lockstep_vehicles')
+        self.ts = self.sim_config.physics.control_period
+        self.duration_s = c.duration_s or (self.scenario.duration_s if self.scenario else 0.0)
+        self.steady = Clock(clock_type=ClockType.STEADY_TIME)
+
+        # --- interfaces -----------------------------------------------------------------------
+        self.clock_pub = self.create_publisher(ClockMsg, '/clock', qos.CLOCK)
+        self.pubs: dict[str, dict[str, object]] = {}
+        self.commands: dict[str, np.ndarray] = {n: np.zeros(4) for n in self.names}
+        self.pending: dict[str, dict[int, np.ndarray]] = {n: {} for n in self.names}
+        for name in self.names:
+            p = {
+                'mocap': self.create_publisher(PoseStamped, f'/mocap/{name}/pose', qos.SENSOR_OUT),
+                'truth': self.create_publisher(PoseStamped, f'/sim/{name}/pose', qos.STATE),
+                'flight_state': self.create_publisher(String, f'/{name}/flight_state',
+                                                      qos.LATCHED),
+            }
+            if c.publish_sensors:
+                p['imu'] = self.create_publisher(Imu, f'/{name}/imu', qos.SENSOR_OUT)
+                p['velocity'] = self.create_publisher(TwistStamped, f'/{name}/velocity',
+                                                      qos.SENSOR_OUT)
+                p['sonar_height'] = self.create_publisher(Range, f'/{name}/sonar_height',
+                                                          qos.SENSOR_OUT)
+                p['battery'] = self.create_publisher(BatteryState, f'/{name}/battery',
+                                                     qos.SENSOR_OUT)
+            self.pubs[name] = p
+            self.create_subscription(TwistStamped, f'/{name}/cmd_vel',
+                                     lambda m, n=name: self._on_cmd(n, m), qos.COMMAND)
+            for action in ('takeoff', 'land', 'reset'):
+                self.create_subscription(Empty, f'/{name}/{action}',
+                                         lambda _m, n=name, a=action: self._on_action(n, a),
+                                         qos.COMMAND)
+        self.load_pub = self.create_publisher(PoseStamped, '/sim/load/pose', qos.STATE)
+        self.relative_pub = self.create_publisher(PoseStamped, '/sim/relative_pose', qos.STATE)
+        self.reference_pub = self.create_publisher(PoseStamped, '/front/reference', qos.COMMAND)
+        self.relative_reference_pub = self.create_publisher(PoseStamped,
+                                                            '/rear/relative_reference',
+                                                            qos.COMMAND)
+        self.diag_pub = self.create_publisher(conversions.DiagnosticArray, '/diagnostics',
+                                              qos.STATE)
+        # What this run is, for reports computed from the bag alone.
+        self.scenario_pub = self.create_publisher(String, '/sim/scenario', qos.LATCHED)
+        self.scenario_pub.publish(String(data=self._scenario_json(seed)))
+        self._published_refs = 0
+        self._published_rel_refs = 0
+        self._sent_refs: list[tuple[PoseStamped, object]] = []
+        self.camera = None
+        if c.camera_enabled:
+            self._setup_camera()
+
+        # --- state of the run -------------------------------------------------------------------
+        self.step_count = 0
+        self.command_timeouts = {n: 0 for n in self.names}
+        self.resends = 0
+        self.last_flight_states: dict[str, str] = {}
+        self.done = False
+        self._wait_started = time.monotonic()
+        self._last_publish = 0.0
+        self._started = False
+        self._ready_since: float | None = None
+        self._accepting = False
+        self._truth = self.sim.truth()
+        self._prev_truth = self._truth
+        # Period 0 has no sensor samples yet (they come with steps): motion capture starts from
+        # the initial truth, so the controllers can act on the first period.
+        from collab_uav_sim.sensors import SensorSample
+        self._last_mocap = {
+            name: SensorSample('mocap', name, self.sim.time, {
+                'position': self._truth.uav_position[i],
+                'orientation': self._truth.uav_quaternion[i]})
+            for i, name in enumerate(self.names)}
+        self._wall_start = time.monotonic()
+        self.create_timer(0.02 if c.mode == 'lockstep' else self.ts / c.realtime_factor,
+                          self._tick, clock=self.steady)
+        self.create_timer(c.diagnostics_period_s, self._publish_diagnostics, clock=self.steady)
+        self.get_logger().info(
+            f'simulator: {len(self.names)} UAVs ({", ".join(self.names)}), mode {c.mode}, seed '
+            f'{seed}, scenario {self.scenario.name if self.scenario else "(none)"}, '
+            f'duration {self.duration_s or "unlimited"} s')
+
+    def _scenario_json(self, seed: int) -> str:
+        import json
+        sc = self.scenario
+        info = {'name': sc.name if sc else None, 'description': sc.description if sc else '',
+                'paper': sc.paper if sc else {}, 'seed': seed, 'duration_s': self.duration_s,
+                'mode': self.config.mode, 'front_state': sc.front_state if sc else None,
+                'relative_state': sc.relative_state if sc else None,
+                'relative_reference_m': list(sc.relative_reference_m) if sc else None,
+                'control_period_s': self.ts}
+        return json.dumps(info, sort_keys=True)
+
+    # ------------------------------------------------------------------------------ inputs
+    def _on_cmd(self, name: str, msg: TwistStamped) -> None:
+        command = conversions.twist_command(msg)
+        if not np.all(np.isfinite(command)):
+            command = np.zeros(4)  # the AR.Drone bridge does the same: non-finite → hover
+        command = np.clip(command, -1.0, 1.0)
+        if self.config.mode == 'realtime':
+            self.commands[name] = command
+            return
+        if not self._accepting:
+            return
+        stamp_ns = msg.header.stamp.sec * NS_PER_S + msg.header.stamp.nanosec
+        if stamp_ns == to_ns(self.sim.time):
+            self.pending[name][stamp_ns] = command
+            self._maybe_advance()
+
+    def _on_action(self, name: str, action: str) -> None:
+        getattr(self.sim, action)(name)
+        self.get_logger().info(f'{name}: {action}')
+
+    # ------------------------------------------------------------------------------ stepping
+    def _tick(self) -> None:
+        if self.done:
+            return
+        if self.config.mode == 'realtime':
+            self._advance(dict(self.commands))
+            return
+        now = time.monotonic()
+        if not self._started:
+            # Wait for every lockstep vehicle's controller to be in the graph, then a moment for
+            # the data connections to match (discovery finishes after the graph shows a node).
+            if self._ready_since is None and self._controllers_ready():
+                self._ready_since = now
+            settled = self._ready_since is not None and now - self._ready_since > 0.5
+            if settled or now - self._wait_started > self.config.startup_timeout_s:
+                self._started = True
+                self.scenario_pub.publish(String(data=self._scenario_json(self.sim.seed)))
+                self._publish_period()
+            return
+        waited = now - self._wait_started
+        timeout = (self.config.startup_timeout_s if self.step_count == 0 else
+                   self.config.command_timeout_s)
+        if waited > timeout:
+            stamp_ns = to_ns(self.sim.time)
+            for name in self.config.lockstep_vehicles:
+                if stamp_ns not in self.pending[name]:
+                    self.command_timeouts[name] += 1
+                    self.pending[name][stamp_ns] = self.commands[name]
+                    self.get_logger().warning(
+                        f'{name}: no cmd_vel for t={self.sim.time:.3f} s within '
+                        f'{timeout} s: holding its last command',
+                        throttle_duration_sec=2.0)
+            self._maybe_advance()
+        elif now - self._last_publish > self.config.resend_period_s:
+            self.resends += 1
+            self._publish_period(resend=True)
+
+    def _controllers_ready(self) -> bool:
+        for name in self.config.lockstep_vehicles:
+            if self.count_publishers(f'/{name}/cmd_vel') == 0:
+                return False
+        recorder = self.config.wait_for_recorder
+        if recorder:
+            topics = ['/clock', '/sim/relative_pose', '/front/reference', '/sim/scenario',
+                      '/rear/relative_reference'] + [f'/mocap/{n}/pose' for n in self.names] + [
+                f'/{n}/cmd_vel' for n in self.config.lockstep_vehicles]
+            for topic in topics:
+                nodes = {i.node_name for i in self.get_subscriptions_info_by_topic(topic)}
+                if recorder not in nodes:
+                    return False
+        return True
+
+    def _maybe_advance(self) -> None:
+        stamp_ns = to_ns(self.sim.time)
+        if all(stamp_ns in self.pending[n] for n in self.config.lockstep_vehicles):
+            commands = {n: self.pending[n].pop(stamp_ns) for n in self.config.lockstep_vehicles}
+            for n in self.names:
+                self.pending[n].clear()
+            self._advance(commands)
+
+    def _advance(self, commands: dict[str, np.ndarray]) -> None:
+        if self.done:
+            return
+        if self.duration_s and self.sim.time >= self.duration_s - 1e-9:
+            self._finish()
+            return
+        self._accepting = False
+        for name, command in commands.items():
+            self.commands[name] = np.asarray(command, dtype=float)
+        self._prev_truth = self._truth
+        result = self.sim.step(self.commands)
+        self._truth = result.truth
+        self.step_count += 1
+        if self.config.publish_sensors:
+            self._publish_samples(result.samples)
+        if self.camera is not None:
+            self._publish_camera_frames()
+        self._publish_period()
+        if self.duration_s and self.sim.time >= self.duration_s - 1e-9:
+            self._finish()
+
+    def _finish(self) -> None:
+        self.done = True
+        wall = time.monotonic() - self._wall_start
+        self.get_logger().info(
+            f'scenario complete at t={self.sim.time:.3f} s after {self.step_count} periods, '
+            f'{wall:.1f} s wall ({self.sim.time / max(wall, 1e-9):.1f}x real time); command '
+            f'timeouts {self.command_timeouts}, resends {self.resends}')
+        self._publish_diagnostics()
+
+    # ------------------------------------------------------------------------------ outputs
+    def _publish_period(self, resend: bool = False) -> None:
+        """Publish everything stamped at the current sim time (references, truth, mocap, clock)."""
+        t = self.sim.time
+        self.clock_pub.publish(ClockMsg(clock=conversions.seconds_to_stamp(t)))
+        self._publish_references(t, resend)
+        truth = self._truth
+        for i, name in enumerate(self.names):
+            self.pubs[name]['truth'].publish(sm.pose_msg(t, 'map', truth.uav_position[i],
+                                                         truth.uav_quaternion[i]))
+            state = self.sim.flight_state(name).value
+            if resend or self.last_flight_states.get(name) != state:
+                self.pubs[name]['flight_state'].publish(String(data=state))
+                self.last_flight_states[name] = state
+        self.load_pub.publish(sm.pose_msg(t, 'map', truth.load_position, truth.load_quaternion))
+        if truth.relative_position is not None:
+            self.relative_pub.publish(sm.pose_msg(
+                t, 'rear/base_link', truth.relative_position,
+                quaternion_from_rpy(0.0, 0.0, float(truth.relative_yaw))))
+        if resend or self.step_count == 0:
+            for sample in self._last_mocap.values():
+                self._publish_mocap(sample)
+        self._last_publish = time.monotonic()
+        self._wait_started = self._last_publish if not resend else self._wait_started
+        self._accepting = True
+
+    def _publish_mocap(self, sample) -> None:
+        self.pubs[sample.uav]['mocap'].publish(sm.pose_msg(
+            sample.stamp, 'map', sample.data['position'], sample.data['orientation']))
+
+    def _publish_samples(self, samples) -> None:
+        sensors = self.sim_config.sensors
+        imu_cfg = sensors.imu
+        last_mocap = {}
+        for s in samples:
+            frame = f'{s.uav}/base_link'
+            pubs = self.pubs[s.uav]
+            if s.sensor == 'mocap':
+                last_mocap[s.uav] = s
+                continue
+            if s.sensor == 'imu':
+                pubs['imu'].publish(sm.imu_msg(s.stamp, frame, s.data, imu_cfg.attitude_noise ** 2,
+                                               imu_cfg.gyro_noise ** 2, imu_cfg.accel_noise ** 2))
+            elif s.sensor == 'velocity':
+                pubs['velocity'].publish(sm.velocity_msg(s.stamp, f'{s.uav}/base_footprint',
+                                                         s.data))
+            elif s.sensor == 'sonar_height':
+                pubs['sonar_height'].publish(sm.range_msg(s.stamp, f'{s.uav}/sonar', s.data))
+            elif s.sensor == 'battery':
+                pubs['battery'].publish(sm.battery_msg(s.stamp, frame, s.data))
+        # Motion capture last: controllers act on it, after every other sample of the period.
+        for sample in last_mocap.values():
+            self._publish_mocap(sample)
+        if last_mocap:
+            self._last_mocap = last_mocap
+
+    def _publish_references(self, t: float, resend: bool) -> None:
+        """Publish scenario references due by the next period, stamped with their start time."""
+        if self.scenario is None:
+            return
+        horizon = t + self.ts + 1e-9
+        refs = self.scenario.references
+        while self._published_refs < len(refs) and refs[self._published_refs].t_s <= horizon:
+            ref = refs[self._published_refs]
+            msg = sm.pose_msg(ref.t_s, 'map', ref.position_m, quaternion_from_rpy(0, 0,
+                                                                                  ref.yaw_rad))
+            self._sent_refs.append((msg, self.reference_pub))
+            self.reference_pub.publish(msg)
+            self._published_refs += 1
+        rel = self.scenario.relative_references
+        while self._published_rel_refs < len(rel) and rel[self._published_rel_refs].t_s <= \
+                horizon:
+            ref = rel[self._published_rel_refs]
+            msg = sm.pose_msg(ref.t_s, 'rear/base_link', ref.position_m, (0.0, 0.0, 0.0, 1.0))
+            self._sent_refs.append((msg, self.relative_reference_pub))
+            self.relative_reference_pub.publish(msg)
+            self._published_rel_refs += 1
+        if resend:  # late joiners: the references already sent, in order (stamps make it safe)
+            for msg, pub in self._sent_refs[-4:]:
+                pub.publish(msg)
+
+    # ------------------------------------------------------------------------------ camera
+    def _setup_camera(self) -> None:
+        from collab_uav_sim.camera_render import CameraRenderer
+        c = self.config
+        if c.camera_vehicle not in self.names:
+            raise ConfigError(f'{c.camera_vehicle!r} is not a simulated vehicle',
+                              key='camera_vehicle')
+        self.camera = CameraRenderer.from_config(hd=c.camera_hd)
+        self.camera_rng = np.random.default_rng([self.sim.seed, 7])
+        ns = c.camera_vehicle
+        self.image_pub = self.create_publisher(Image, f'/{ns}/front_camera/image_raw',
+                                               qos.SENSOR_OUT)
+        self.info_pub = self.create_publisher(CameraInfo, f'/{ns}/front_camera/camera_info',
+                                              qos.SENSOR_OUT)
+        self.camera_period = 1.0 / c.camera_rate_hz
+        self.next_frame_t = 0.0
+        self.frame_queue: list[tuple[float, Image, CameraInfo]] = []
+        self.frames_rendered = 0
+
+    def _publish_camera_frames(self) -> None:
+        from collab_uav_common.geometry import rotation_from_quaternion
+        t0, t1 = self._prev_truth.time, self._truth.time
+        front = self.names.index('front') if 'front' in self.names else 0
+        rear = self.names.index(self.config.camera_vehicle)
+        frame_id = f'{self.config.camera_vehicle}/front_camera_optical'
+        while self.next_frame_t <= t1 + 1e-9:
+            t = self.next_frame_t
+            a = 0.0 if t1 <= t0 else min(max((t - t0) / (t1 - t0), 0.0), 1.0)
+
+            def lerp(x0, x1):
+                return (1 - a) * np.asarray(x0) + a * np.asarray(x1)
+
+            def rot(i):
+                q = lerp(self._prev_truth.uav_quaternion[i], self._truth.uav_quaternion[i])
+                return rotation_from_quaternion(q)
+
+            result = self.camera.render_from_poses(
+                lerp(self._prev_truth.uav_position[rear], self._truth.uav_position[rear]),
+                rot(rear),
+                lerp(self._prev_truth.uav_position[front], self._truth.uav_position[front]),
+                rot(front), rng=self.camera_rng)
+            self.frames_rendered += 1
+            image = sm.image_msg(t, frame_id, result.image)
+            info = sm.camera_info_msg(t, frame_id, self.camera.width, self.camera.height,
+                                      self.camera.camera_matrix, self.camera.distortion)
+            self.frame_queue.append((t + self.config.camera_latency_s, image, info))
+            self.next_frame_t = t + self.camera_period
+        while self.frame_queue and self.frame_queue[0][0] <= t1 + 1e-9:
+            _, image, info = self.frame_queue.pop(0)
+            self.info_pub.publish(info)
+            self.image_pub.publish(image)
+
+    # ------------------------------------------------------------------------------ diagnostics
+    def _publish_diagnostics(self) -> None:
+        wall = time.monotonic() - self._wall_start
+        values = {
+            'sim_time_s': f'{self.sim.time:.3f}', 'periods': self.step_count,
+            'real_time_factor': f'{self.sim.time / max(wall, 1e-9):.2f}',
+            'resends': self.resends, 'done': self.done,
+            'link_error_m': f'{self._truth.link_error:.2e}',
+        }
+        for name, count in self.command_timeouts.items():
+            values[f'command_timeouts_{name}'] = count
+        if self.camera is not None:
+            values['frames_rendered'] = self.frames_rendered
+        timeouts = sum(self.command_timeouts.values())
+        level = conversions.WARN if timeouts else conversions.OK
+        message = 'scenario complete' if self.done else ('running' if self._started else
+                                                         'waiting for controllers')
+        if timeouts:
+            message += f'; {timeouts} command timeouts (held last command)'
+        self.diag_pub.publish(conversions.diagnostic_array(
+            conversions.seconds_to_stamp(self.sim.time),
+            [('simulator', level, message, values)]))
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(SimulatorNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

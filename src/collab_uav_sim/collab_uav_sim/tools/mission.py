@@ -1,0 +1,216 @@
+"""``collab-uav mission``: fly a scenario through the node graph and leave a bag of the run.
+
+Starts the bag recorder, the simulator and the controllers (and, in camera mode, the estimators)
+as separate processes over DDS, on loopback and a private domain; shows progress (sim time against
+the total); stops everything cleanly at the end, on Ctrl-C or when a process dies; and leaves in
+``--out`` a rosbag2 bag in MCAP format with every topic of the run (camera images only with
+``--record-images``) and the logs of every process.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from datetime import datetime, timezone
+from pathlib import Path
+
+from collab_uav_common.config import config_path
+from collab_uav_common.errors import ConfigError
+from collab_uav_sim.bringup import Graph, GraphError, ProcessSpec, executable, python_module
+from collab_uav_sim.scenario import Scenario, available_scenarios, load_scenario
+from collab_uav_sim.tools.common import OneLineParser, parse_or_report
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = OneLineParser(
+        prog='collab-uav mission',
+        description='Fly a scenario in simulation through the ROS 2 graph and record a bag.',
+        epilog='Scenarios: ' + ', '.join(available_scenarios()))
+    parser.add_argument('--scenario', default='step_x', metavar='NAME|FILE',
+                        help='scenario name in config/scenarios/ or a YAML file (default step_x)')
+    parser.add_argument('--duration', type=float, metavar='S',
+                        help="sim seconds to fly (default: the scenario's duration)")
+    parser.add_argument('--seed', type=int, metavar='N', help="random seed (default: the "
+                        "scenario's)")
+    parser.add_argument('--out', metavar='DIR', help='output folder (default '
+                        'runs/<scenario>-<UTC time>); the bag is DIR/bag')
+    parser.add_argument('--realtime', action='store_true',
+                        help='pace the simulation on the wall clock instead of lockstep')
+    parser.add_argument('--record-images', action='store_true',
+                        help='also record camera images (large)')
+    parser.add_argument('--domain-id', type=int, metavar='ID',
+                        help='ROS_DOMAIN_ID of the run (default: $ROS_DOMAIN_ID, else 42)')
+    parser.add_argument('--quiet', action='store_true', help='no progress line')
+    return parser
+
+
+def graph_specs(scenario: Scenario, out: Path, args: argparse.Namespace,
+                duration_s: float, seed: int) -> list[ProcessSpec]:
+    """The processes of a simulated mission, recorder first so it sees every topic."""
+    recorder = [*python_module('collab_uav_sim.tools.recorder'), '--out', str(out / 'bag'),
+                '--use-sim-time']
+    if args.record_images:
+        recorder.append('--include-images')
+    mode = 'realtime' if args.realtime else scenario.mode
+    sim_args = ['-p', f'scenario:={scenario.source}', '-p', f'seed:={seed}',
+                '-p', 'wait_for_recorder:=collab_uav_recorder',
+                '-p', f'duration_s:={duration_s}', '-p', f'mode:={mode}']
+    if scenario.relative_state == 'camera':
+        sim_args += ['-p', 'camera_enabled:=true']
+    front_args = ['-r', '__ns:=/front', '--params-file', str(config_path('front_autopilot')),
+                  '-p', 'use_sim_time:=true', '-p', f'state_source:={scenario.front_state}',
+                  '-p', 'reference_filter_tau_s:=' + _list(scenario.front_reference_filter_tau_s),
+                  '-p', f'yaw_gain:={scenario.front_yaw_gain}']
+    rear_args = ['-r', '__ns:=/rear', '--params-file', str(config_path('rear_controller')),
+                 '-p', 'use_sim_time:=true', '-p', f'state_source:={scenario.relative_state}',
+                 '-p', 'reference_filter_tau_s:=' + _list(scenario.rear_reference_filter_tau_s),
+                 '-p', 'relative_reference_m:=' + _list(scenario.relative_reference_m),
+                 '-p', f'yaw_gain:={scenario.rear_yaw_gain}']
+    specs = [
+        ProcessSpec('recorder', recorder),
+        ProcessSpec('simulator', executable('simulator'), sim_args),
+        ProcessSpec('front_autopilot', executable('front_autopilot'), front_args),
+        ProcessSpec('rear_controller', executable('rear_controller'), rear_args),
+    ]
+    return specs
+
+
+def _list(values) -> str:
+    return '[' + ','.join(f'{float(v)!r}' for v in values) + ']'
+
+
+class Progress:
+    """Follows /clock from the mission process and prints sim time against the total."""
+
+    def __init__(self, duration_s: float, quiet: bool):
+        import rclpy
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from rosgraph_msgs.msg import Clock
+
+        self.duration_s = duration_s
+        self.quiet = quiet
+        self.sim_time = 0.0
+        self.started_wall: float | None = None
+        rclpy.init(args=[])
+        self.node = rclpy.create_node('mission_progress')
+        self.node.create_subscription(
+            Clock, '/clock', self._on_clock,
+            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        self._last_print = 0.0
+        self._tty = sys.stderr.isatty()
+
+    def _on_clock(self, msg) -> None:
+        self.sim_time = msg.clock.sec + msg.clock.nanosec * 1e-9
+        if self.started_wall is None:
+            self.started_wall = time.monotonic()
+
+    def spin(self, seconds: float) -> None:
+        import rclpy
+        rclpy.spin_once(self.node, timeout_sec=seconds)
+        now = time.monotonic()
+        if not self.quiet and now - self._last_print > (0.5 if self._tty else 5.0):
+            self._last_print = now
+            self.show()
+
+    def show(self, end: str | None = None) -> None:
+        wall = 0.0 if self.started_wall is None else time.monotonic() - self.started_wall
+        rtf = self.sim_time / wall if wall > 0.5 else 0.0
+        pct = 100.0 * self.sim_time / self.duration_s if self.duration_s else 0.0
+        line = (f'sim {self.sim_time:6.2f} / {self.duration_s:.2f} s ({pct:5.1f} %)'
+                + (f', {rtf:.1f}x real time' if rtf else ''))
+        if self._tty:
+            print('\r' + line, end=end or '', file=sys.stderr, flush=True)
+        else:
+            print(line, file=sys.stderr, flush=True)
+
+    def done(self) -> bool:
+        return self.sim_time >= self.duration_s - 1e-6
+
+    def close(self) -> None:
+        import rclpy
+        self.node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def run(argv: list[str]) -> int:
+    args, status = parse_or_report(build_parser(), argv)
+    if args is None:
+        return status
+    try:
+        scenario = load_scenario(args.scenario)
+    except ConfigError as err:
+        print(f'collab-uav mission: error: {err}', file=sys.stderr)
+        return 2
+    if args.duration is not None and not args.duration > 0:
+        print('collab-uav mission: error: --duration must be > 0', file=sys.stderr)
+        return 2
+    duration = float(args.duration if args.duration is not None else scenario.duration_s)
+    seed = int(args.seed if args.seed is not None else scenario.seed)
+    stamp = datetime.now(timezone.utc).strftime('%Y%m%dT%H%M%SZ')
+    out = Path(args.out) if args.out else Path('runs') / f'{scenario.name}-{stamp}'
+    if (out / 'bag').exists():
+        print(f'collab-uav mission: error: {out / "bag"} exists; choose another --out',
+              file=sys.stderr)
+        return 2
+    out.mkdir(parents=True, exist_ok=True)
+    env = dict(os.environ)
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    if args.domain_id is not None:
+        env['ROS_DOMAIN_ID'] = str(args.domain_id)
+    env.setdefault('ROS_DOMAIN_ID', '42')
+    os.environ['ROS_DOMAIN_ID'] = env['ROS_DOMAIN_ID']
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    try:
+        specs = graph_specs(scenario, out, args, duration, seed)
+    except GraphError as err:
+        print(f'collab-uav mission: error: {err}', file=sys.stderr)
+        return 2
+    print(f'mission {scenario.name}: {scenario.description}', file=sys.stderr)
+    print(f'  {duration:g} s of sim time, seed {seed}, domain {env["ROS_DOMAIN_ID"]}, '
+          f'output {out}', file=sys.stderr)
+    progress = Progress(duration, args.quiet)
+    graph = Graph(specs, out / 'logs', base_env=env)
+    status = 0
+    wall_start = time.monotonic()
+    flight_wall = None
+    try:
+        graph.start()
+        while not progress.done():
+            progress.spin(0.1)
+            graph.check()
+        progress.show(end='\n')
+        flight_wall = (time.monotonic() - progress.started_wall
+                       if progress.started_wall is not None else None)
+        time.sleep(0.3)  # let the last messages reach the recorder
+    except KeyboardInterrupt:
+        print('\ninterrupted: stopping the graph and closing the bag', file=sys.stderr)
+        status = 130
+    except GraphError as err:
+        print(f'\ncollab-uav mission: error: {err}', file=sys.stderr)
+        status = 1
+    finally:
+        codes = graph.stop([s.name for s in specs if s.name != 'recorder'])
+        codes.update(graph.stop(['recorder'], grace_s=10.0))
+        progress.close()
+    wall = time.monotonic() - wall_start
+    bag = out / 'bag'
+    if (bag / 'metadata.yaml').is_file():
+        print(f'bag: {bag}  ({wall:.1f} s wall, {duration / max(wall, 1e-9):.1f}x real time '
+              'including start-up)', file=sys.stderr)
+    else:
+        print(f'collab-uav mission: error: no readable bag at {bag} (recorder exit '
+              f'{codes.get("recorder")}; see {out / "logs"})', file=sys.stderr)
+        status = status or 1
+    summary = {
+        'scenario': scenario.name, 'scenario_file': scenario.source, 'seed': seed,
+        'duration_s': duration, 'mode': 'realtime' if args.realtime else scenario.mode,
+        'status': status, 'exit_codes': codes, 'wall_s_total': round(wall, 3),
+        # sim time over wall time from the first /clock to the end: the graph's speed
+        'flight_wall_s': None if flight_wall is None else round(flight_wall, 3),
+        'real_time_factor': (None if not flight_wall else
+                             round(progress.sim_time / flight_wall, 3)),
+    }
+    (out / 'mission.json').write_text(json.dumps(summary, indent=2) + '\n')
+    return status

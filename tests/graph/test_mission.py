@@ -1,0 +1,95 @@
+"""`collab-uav mission` flies the paper's step experiment through the process graph (issue 3)."""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from collab_uav_sim.bag_reader import pose_series, read_bag
+
+pytestmark = pytest.mark.graph
+
+CLI = str(Path(sys.executable).parent / 'collab-uav')
+
+
+def run_mission(out: Path, domain_id: int, *extra: str, timeout: float = 300.0):
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    return subprocess.run([CLI, 'mission', '--out', str(out), '--domain-id', str(domain_id),
+                           '--quiet', *extra], capture_output=True, text=True, timeout=timeout,
+                          env=env)
+
+
+@pytest.fixture(scope='module')
+def step_x_runs(tmp_path_factory):
+    from conftest import next_domain_id
+    base = tmp_path_factory.mktemp('missions')
+    results = []
+    for i in range(2):
+        out = base / f'run{i}'
+        result = run_mission(out, next_domain_id(), '--scenario', 'step_x', '--seed', '3')
+        assert result.returncode == 0, result.stderr[-3000:]
+        results.append((out, result))
+    return results
+
+
+def test_default_mission_holds_the_relative_reference(step_x_runs):
+    out, result = step_x_runs[0]
+    bag = read_bag(out / 'bag')
+    t, rel, _ = pose_series(bag, '/sim/relative_pose', stamp='header')
+    assert t[-1] > 29.0, 'the run did not reach the end of the scenario'
+    final = rel[t > t[-1] - 1.0].mean(axis=0)
+    np.testing.assert_allclose(final, [3.5, 0.0, 0.0], atol=0.05)
+    # The front UAV really made the unit step (so the rear really had to follow).
+    tf, front, _ = pose_series(bag, '/sim/front/pose', stamp='header')
+    assert front[0, 0] == pytest.approx(1.75, abs=0.02)
+    assert front[-1, 0] == pytest.approx(2.75, abs=0.05)
+    assert 'bag:' in result.stderr
+
+
+def test_mission_bag_has_every_topic_of_the_run_from_the_start(step_x_runs):
+    out, _ = step_x_runs[0]
+    bag = read_bag(out / 'bag')
+    for topic in ('/clock', '/front/cmd_vel', '/rear/cmd_vel', '/mocap/front/pose',
+                  '/mocap/rear/pose', '/sim/front/pose', '/sim/rear/pose', '/sim/load/pose',
+                  '/sim/relative_pose', '/front/reference', '/front/imu', '/rear/velocity',
+                  '/rear/sonar_height', '/front/battery', '/front/flight_state'):
+        assert bag.get(topic), f'{topic} missing from the bag'
+    t, _, _ = pose_series(bag, '/sim/relative_pose', stamp='header')
+    assert t[0] == pytest.approx(0.0, abs=1e-9), 'the bag misses the start of the run'
+    assert len(bag['/front/reference']) >= 2  # the initial reference and the step
+    assert not any('image_raw' in topic for topic in bag)
+    assert (out / 'logs' / 'simulator.log').is_file()
+
+
+def test_two_lockstep_runs_with_one_seed_fly_identical_trajectories(step_x_runs):
+    (a, _), (b, _) = step_x_runs
+    bag_a, bag_b = read_bag(a / 'bag'), read_bag(b / 'bag')
+    for topic in ('/sim/front/pose', '/sim/rear/pose', '/sim/load/pose'):
+        ta, xa, qa = pose_series(bag_a, topic, stamp='header')
+        tb, xb, qb = pose_series(bag_b, topic, stamp='header')
+        n = min(len(ta), len(tb))
+        assert n > 400
+        np.testing.assert_array_equal(ta[:n], tb[:n])
+        np.testing.assert_array_equal(xa[:n], xb[:n])
+        np.testing.assert_array_equal(qa[:n], qb[:n])
+
+
+def test_unknown_scenario_is_refused_before_anything_starts(tmp_path, domain_id):
+    result = run_mission(tmp_path / 'x', domain_id, '--scenario', 'no_such_scenario',
+                         timeout=60)
+    assert result.returncode == 2
+    assert "unknown scenario 'no_such_scenario'" in result.stderr
+    assert 'step_x' in result.stderr  # it lists what exists
+    assert not (tmp_path / 'x').exists()
+
+
+def test_malformed_scenario_names_file_and_key(tmp_path, domain_id):
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('references:\n  - {t_s: 0.0, position_m: [0, 0, 1]}\nduraton_s: 3\n')
+    result = run_mission(tmp_path / 'x', domain_id, '--scenario', str(bad), timeout=60)
+    assert result.returncode == 2
+    assert str(bad) in result.stderr and "'duraton_s'" in result.stderr

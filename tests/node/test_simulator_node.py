@@ -1,0 +1,111 @@
+"""The simulator node's lockstep protocol, in-process: it advances only on both commands."""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import PoseStamped, TwistStamped
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+
+
+class FakeControllers:
+    """Answers each period's motion capture with a cmd_vel of the same stamp (or not)."""
+
+    def __init__(self, context, answer=('front', 'rear')):
+        from rclpy.node import Node
+        self.node = Node('fake_controllers', context=context)
+        self.answer = set(answer)
+        self.clock: list[float] = []
+        self.mocap_stamps: dict[str, list[float]] = {'front': [], 'rear': []}
+        self.pubs = {n: self.node.create_publisher(TwistStamped, f'/{n}/cmd_vel', 10)
+                     for n in ('front', 'rear')}
+        self.command = np.array([0.2, 0.0, 0.0, 0.0])
+        for name in ('front', 'rear'):
+            self.node.create_subscription(PoseStamped, f'/mocap/{name}/pose',
+                                          lambda m, n=name: self._on_mocap(n, m), 10)
+        self.node.create_subscription(Clock, '/clock',
+                                      lambda m: self.clock.append(m.clock.sec +
+                                                                  m.clock.nanosec * 1e-9), 10)
+
+    def _on_mocap(self, name, msg):
+        t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        self.mocap_stamps[name].append(t)
+        if name in self.answer:
+            cmd = TwistStamped()
+            cmd.header.stamp = msg.header.stamp
+            cmd.twist.linear.x = float(self.command[0]) if name == 'front' else 0.0
+            self.pubs[name].publish(cmd)
+
+
+def make(context, **params):
+    from collab_uav_sim.simulator_node import SimulatorNode
+    overrides = [Parameter('scenario', value='step_x')]
+    overrides += [Parameter(k, value=v) for k, v in params.items()]
+    return SimulatorNode(context=context, parameter_overrides=overrides)
+
+
+def spin(executor, predicate, timeout_s=10.0):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.01)
+        if predicate():
+            return True
+    return False
+
+
+def test_lockstep_advances_one_period_per_pair_of_commands(ros_context):
+    sim = make(ros_context, duration_s=1.3)
+    fake = FakeControllers(ros_context)
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(sim)
+    ex.add_node(fake.node)
+    try:
+        assert spin(ex, lambda: sim.done)
+        assert sim.step_count == 20  # 1.3 s / 0.065 s
+        assert sim.command_timeouts == {'front': 0, 'rear': 0}
+        steps = np.diff(sorted(set(round(t, 9) for t in fake.clock)))
+        np.testing.assert_allclose(steps, 0.065, atol=1e-9)
+        # The front UAV got its 0.2 forward command and moved forward; the rear, commanded to
+        # hover, is dragged along through the load, but less.
+        truth = sim.sim.truth()
+        assert truth.uav_velocity[0, 0] > 0.05
+        assert 0.0 < truth.uav_velocity[1, 0] < truth.uav_velocity[0, 0]
+    finally:
+        ex.shutdown()
+        sim.destroy_node()
+        fake.node.destroy_node()
+
+
+def test_a_missing_controller_is_held_and_reported(ros_context):
+    sim = make(ros_context, duration_s=0.26, command_timeout_s=0.1, resend_period_s=0.03,
+               startup_timeout_s=0.3)
+    fake = FakeControllers(ros_context, answer=('front',))
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(sim)
+    ex.add_node(fake.node)
+    try:
+        assert spin(ex, lambda: sim.done)
+        assert sim.command_timeouts['rear'] == sim.step_count == 4
+        assert sim.command_timeouts['front'] == 0
+        assert sim.resends > 0  # it re-sent the period while waiting
+    finally:
+        ex.shutdown()
+        sim.destroy_node()
+        fake.node.destroy_node()
+
+
+def test_unknown_lockstep_vehicle_is_a_config_error(ros_context):
+    from collab_uav_common.errors import ConfigError
+    with pytest.raises(ConfigError, match="'lockstep_vehicles'"):
+        make(ros_context, lockstep_vehicles=['front', 'middle'])
+
+
+def test_unknown_scenario_is_a_config_error(ros_context):
+    from collab_uav_common.errors import ConfigError
+    from collab_uav_sim.simulator_node import SimulatorNode
+    with pytest.raises(ConfigError, match='unknown scenario'):
+        SimulatorNode(context=ros_context,
+                      parameter_overrides=[Parameter('scenario', value='nope')])
