@@ -44,7 +44,7 @@ test: $(STAMP)
 	$(VPY) -m pytest
 
 bench: $(STAMP)
-	$(VPY) -m collab_uav_sim.bench
+	$(VPY) -m collab_uav_sim.tools.bench
 
 clean:
 	rm -rf $(VENV) build install log .pytest_cache

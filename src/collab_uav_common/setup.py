@@ -9,11 +9,13 @@ setup(
     name=package_name,
     version='0.1.0',
     packages=find_packages(exclude=['test', 'test.*']),
-    package_data={package_name: ['py.typed', 'config/*.yaml', 'config/scenarios/*.yaml']},
+    package_data={package_name: ['py.typed', 'config/*.yaml', 'config/*.xml',
+                                'config/scenarios/*.yaml']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('share/' + package_name + '/config', glob('collab_uav_common/config/*.yaml')),
+        ('share/' + package_name + '/config', glob('collab_uav_common/config/*.yaml') +
+         glob('collab_uav_common/config/*.xml')),
         ('share/' + package_name + '/config/scenarios',
          glob('collab_uav_common/config/scenarios/*.yaml')),
     ],

@@ -23,6 +23,7 @@
   <exec_depend>python3-rosbags-pip</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>ardrone_bridge</exec_depend>
+  <exec_depend>collab_uav_estimation</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

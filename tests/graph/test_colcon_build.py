@@ -53,9 +53,9 @@ def test_colcon_installs_executables_and_ament_marker(colcon_install, package):
 
 def test_colcon_installs_the_config_files(colcon_install):
     share = colcon_install / 'collab_uav_common' / 'share' / 'collab_uav_common' / 'config'
-    packaged = sorted(p.name for p in (ROOT / 'config').glob('*.yaml'))
+    packaged = sorted(p.name for p in (ROOT / 'config').iterdir() if p.suffix in ('.yaml', '.xml'))
     assert packaged, 'config/ has no YAML files'
-    assert sorted(p.name for p in share.glob('*.yaml')) == packaged
+    assert sorted(p.name for p in share.iterdir() if p.suffix in ('.yaml', '.xml')) == packaged
 
 
 @pytest.mark.parametrize('package', PACKAGES)

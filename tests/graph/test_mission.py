@@ -71,6 +71,7 @@ def test_two_lockstep_runs_with_one_seed_fly_identical_trajectories(step_x_runs)
     for topic in ('/sim/front/pose', '/sim/rear/pose', '/sim/load/pose'):
         ta, xa, qa = pose_series(bag_a, topic, stamp='header')
         tb, xb, qb = pose_series(bag_b, topic, stamp='header')
+        assert len(np.unique(ta)) == len(ta), f'{topic}: a period published twice'
         n = min(len(ta), len(tb))
         assert n > 400
         np.testing.assert_array_equal(ta[:n], tb[:n])

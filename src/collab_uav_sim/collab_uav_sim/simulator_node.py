@@ -309,14 +309,17 @@ class SimulatorNode(Node):
         self._publish_references(t, resend)
         truth = self._truth
         for i, name in enumerate(self.names):
-            self.pubs[name]['truth'].publish(sm.pose_msg(t, 'map', truth.uav_position[i],
-                                                         truth.uav_quaternion[i]))
+            if not resend:  # truth once per period: a re-send is for the controllers
+                self.pubs[name]['truth'].publish(sm.pose_msg(t, 'map', truth.uav_position[i],
+                                                             truth.uav_quaternion[i]))
             state = self.sim.flight_state(name).value
             if resend or self.last_flight_states.get(name) != state:
                 self.pubs[name]['flight_state'].publish(String(data=state))
                 self.last_flight_states[name] = state
-        self.load_pub.publish(sm.pose_msg(t, 'map', truth.load_position, truth.load_quaternion))
-        if truth.relative_position is not None:
+        if not resend:
+            self.load_pub.publish(sm.pose_msg(t, 'map', truth.load_position,
+                                              truth.load_quaternion))
+        if truth.relative_position is not None and not resend:
             self.relative_pub.publish(sm.pose_msg(
                 t, 'rear/base_link', truth.relative_position,
                 quaternion_from_rpy(0.0, 0.0, float(truth.relative_yaw))))

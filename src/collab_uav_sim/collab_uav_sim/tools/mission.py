@@ -43,6 +43,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--domain-id', type=int, metavar='ID',
                         help='ROS_DOMAIN_ID of the run (default: $ROS_DOMAIN_ID, else 42)')
     parser.add_argument('--quiet', action='store_true', help='no progress line')
+    parser.add_argument('--no-report', action='store_true',
+                        help='do not compute the report (metrics.json, report.md, plots)')
     return parser
 
 
@@ -160,6 +162,13 @@ def run(argv: list[str]) -> int:
     if args.domain_id is not None:
         env['ROS_DOMAIN_ID'] = str(args.domain_id)
     env.setdefault('ROS_DOMAIN_ID', '42')
+    # A larger shared-memory segment for camera images, UDP on loopback only (config/fastdds_shm.xml)
+    # unless the user brought a Fast DDS profile of their own.
+    from collab_uav_common.config import config_dir
+    profile = config_dir() / 'fastdds_shm.xml'
+    if profile.is_file() and not (env.get('FASTRTPS_DEFAULT_PROFILES_FILE') or
+                                  env.get('FASTDDS_DEFAULT_PROFILES_FILE')):
+        env['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(profile)
     os.environ['ROS_DOMAIN_ID'] = env['ROS_DOMAIN_ID']
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     try:
@@ -199,6 +208,17 @@ def run(argv: list[str]) -> int:
     if (bag / 'metadata.yaml').is_file():
         print(f'bag: {bag}  ({wall:.1f} s wall, {duration / max(wall, 1e-9):.1f}x real time '
               'including start-up)', file=sys.stderr)
+        if not args.no_report and status == 0:
+            from collab_uav_sim.report import ReportError, markdown_report, report_bag
+            from collab_uav_sim.bag_reader import BagError
+            try:
+                metrics = report_bag(bag, out)
+                print(markdown_report(metrics, str(bag)))
+                print(f'report: {out / "report.md"}, {out / "metrics.json"}, '
+                      f'{out / "positions.png"}', file=sys.stderr)
+            except (BagError, ReportError) as err:
+                print(f'collab-uav mission: report failed: {err}', file=sys.stderr)
+                status = 1
     else:
         print(f'collab-uav mission: error: no readable bag at {bag} (recorder exit '
               f'{codes.get("recorder")}; see {out / "logs"})', file=sys.stderr)
