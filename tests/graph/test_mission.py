@@ -94,3 +94,50 @@ def test_malformed_scenario_names_file_and_key(tmp_path, domain_id):
     result = run_mission(tmp_path / 'x', domain_id, '--scenario', str(bad), timeout=60)
     assert result.returncode == 2
     assert str(bad) in result.stderr and "'duraton_s'" in result.stderr
+
+
+def _processes_on_domain(domain_id: int) -> list[int]:
+    """PIDs of processes whose environment has ROS_DOMAIN_ID=domain_id (root can read them)."""
+    found = []
+    needle = f'ROS_DOMAIN_ID={domain_id}'.encode()
+    for entry in Path('/proc').iterdir():
+        if not entry.name.isdigit() or int(entry.name) == os.getpid():
+            continue
+        try:
+            env = (entry / 'environ').read_bytes().split(b'\0')
+        except OSError:
+            continue
+        if needle in env:
+            found.append(int(entry.name))
+    return found
+
+
+def test_ctrl_c_stops_the_graph_and_leaves_a_readable_bag(tmp_path, domain_id):
+    import signal
+    import time
+    out = tmp_path / 'interrupted'
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+               ROS_DOMAIN_ID=str(domain_id))
+    proc = subprocess.Popen([CLI, 'mission', '--scenario', 'step_x', '--out', str(out),
+                             '--domain-id', str(domain_id), '--quiet', '--duration', '600'],
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        # wait until the flight is on (the simulator has logged its start and /clock runs)
+        while time.monotonic() < deadline:
+            log = out / 'logs' / 'simulator.log'
+            if log.is_file() and 'simulator:' in log.read_text() and (out / 'bag').exists():
+                break
+            time.sleep(0.2)
+        time.sleep(4.0)
+        proc.send_signal(signal.SIGINT)
+        _, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, stderr[-2000:]
+    assert 'interrupted' in stderr
+    bag = read_bag(out / 'bag')
+    assert len(bag['/sim/relative_pose']) > 10
+    time.sleep(0.5)
+    assert _processes_on_domain(domain_id) == [], 'processes left behind'
