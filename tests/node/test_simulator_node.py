@@ -109,3 +109,19 @@ def test_unknown_scenario_is_a_config_error(ros_context):
     with pytest.raises(ConfigError, match='unknown scenario'):
         SimulatorNode(context=ros_context,
                       parameter_overrides=[Parameter('scenario', value='nope')])
+
+
+def test_realtime_mode_paces_on_the_wall_clock(ros_context):
+    sim = make(ros_context, mode='realtime', duration_s=0.65)
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(sim)
+    try:
+        start = time.monotonic()
+        assert spin(ex, lambda: sim.done, timeout_s=10.0)
+        wall = time.monotonic() - start
+        assert sim.step_count == 10
+        # ten periods of 65 ms on the wall clock, with no controller at all (it never waits)
+        assert wall > 0.5
+    finally:
+        ex.shutdown()
+        sim.destroy_node()
