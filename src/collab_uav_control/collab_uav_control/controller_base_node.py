@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
@@ -10,9 +11,27 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.time import Time
 
+from collab_uav_common.params import param
 from collab_uav_common.ros import conversions, qos
 from collab_uav_control.controllers import HOVER, clamp_command
 from collab_uav_control.input_guard import InputGuard
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Parameters both controller nodes share (the subclasses add their own)."""
+
+    control_period_s: float = param(0.065, 'control period (paper: 0.065 s)', unit='s',
+                                    low=0.005, high=1.0, read_only=True)
+    input_timeout_s: float = param(0.5, 'state older than this (steady clock) gives hover',
+                                   unit='s', low=0.01, high=10.0)
+    mocap_velocity_tau_s: float = param(0.1, 'low-pass on motion-capture velocities', unit='s',
+                                        low=0.0, high=5.0)
+    model_file: str = param('', 'identified model YAML (empty: the packaged one)',
+                            read_only=True)
+    lqr_file: str = param('', 'LQR weights YAML (empty: the packaged one)', read_only=True)
+    diagnostics_period_s: float = param(1.0, 'diagnostics period', unit='s', low=0.05,
+                                        high=60.0)
 
 
 class ControllerNode(Node):

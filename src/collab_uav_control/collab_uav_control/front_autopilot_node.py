@@ -20,35 +20,24 @@ from collab_uav_common.params import param
 from collab_uav_common.ros import conversions, qos
 from collab_uav_common.ros.entry import run_node
 from collab_uav_common.ros.parameters import declare_config
-from collab_uav_control.controller_base_node import ControllerNode
+from collab_uav_control.controller_base_node import ControllerConfig, ControllerNode
 from collab_uav_control.controllers import FrontAutopilot, PoseDifferentiator, VehicleState
 from collab_uav_control.gains import vehicle_gains
 from collab_uav_control.reference_schedule import ReferenceSchedule
 
 
 @dataclass(frozen=True)
-class FrontAutopilotConfig:
+class FrontAutopilotConfig(ControllerConfig):
     """Parameters of the front autopilot node (config/front_autopilot.yaml)."""
 
     state_source: str = param('mocap', 'state input: odom (on-board estimator) or mocap',
                               choices=('odom', 'mocap'), read_only=True)
     mocap_topic: str = param('/mocap/front/pose', 'motion-capture pose of this UAV',
                              read_only=True)
-    control_period_s: float = param(0.065, 'control period (paper: 0.065 s)', unit='s',
-                                    low=0.005, high=1.0, read_only=True)
-    input_timeout_s: float = param(0.5, 'state older than this (steady clock) gives hover',
-                                   unit='s', low=0.01, high=10.0)
     reference_filter_tau_s: list[float] = param(
         [0.0, 0.0, 0.0, 0.0], 'intermediary low-pass time constants for x, y, z, yaw '
         '(0 = off; paper section 7.3)', unit='s', low=0.0, high=60.0)
     yaw_gain: float = param(1.0, 'yaw proportional gain', unit='1/rad', low=0.0, high=20.0)
-    mocap_velocity_tau_s: float = param(0.1, 'low-pass on motion-capture velocities', unit='s',
-                                        low=0.0, high=5.0)
-    model_file: str = param('', 'identified model YAML (empty: the packaged one)',
-                            read_only=True)
-    lqr_file: str = param('', 'LQR weights YAML (empty: the packaged one)', read_only=True)
-    diagnostics_period_s: float = param(1.0, 'diagnostics period', unit='s', low=0.05,
-                                        high=60.0)
 
     def __post_init__(self) -> None:
         if len(self.reference_filter_tau_s) != 4:

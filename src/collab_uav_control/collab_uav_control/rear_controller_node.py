@@ -22,7 +22,7 @@ from collab_uav_common.params import param
 from collab_uav_common.ros import conversions, qos
 from collab_uav_common.ros.entry import run_node
 from collab_uav_common.ros.parameters import declare_config
-from collab_uav_control.controller_base_node import ControllerNode
+from collab_uav_control.controller_base_node import ControllerConfig, ControllerNode
 from collab_uav_control.controllers import (PoseDifferentiator, RearController, RelativeState,
                                             relative_state_from_poses)
 from collab_uav_control.gains import vehicle_gains
@@ -30,7 +30,7 @@ from collab_uav_control.reference_schedule import ReferenceSchedule
 
 
 @dataclass(frozen=True)
-class RearControllerConfig:
+class RearControllerConfig(ControllerConfig):
     """Parameters of the rear controller node (config/rear_controller.yaml)."""
 
     state_source: str = param('mocap', 'relative state input: camera (on-board observer) or '
@@ -43,24 +43,13 @@ class RearControllerConfig:
         [3.5, 0.0, 0.0], 'desired position of the front UAV in the rear body-yaw frame until '
         'relative_reference gives one (paper: 3.5 m; 2.5 m with the camera)', unit='m',
         low=-20.0, high=20.0)
-    control_period_s: float = param(0.065, 'control period (paper: 0.065 s)', unit='s',
-                                    low=0.005, high=1.0, read_only=True)
-    input_timeout_s: float = param(0.5, 'relative state older than this (steady clock) gives '
-                                   'hover', unit='s', low=0.01, high=10.0)
     reference_filter_tau_s: list[float] = param(
         [0.0, 0.0, 0.0], 'low-pass time constants on the relative reference x, y, z (0 = off)',
         unit='s', low=0.0, high=60.0)
     yaw_gain: float = param(1.0, 'K_psi of eq. (25)', unit='1/rad', low=0.0, high=20.0)
-    mocap_velocity_tau_s: float = param(0.1, 'low-pass on motion-capture velocities', unit='s',
-                                        low=0.0, high=5.0)
     mocap_max_skew_s: float = param(0.001, 'largest stamp difference between the two '
                                     'motion-capture poses combined into one relative state',
                                     unit='s', low=0.0, high=1.0)
-    model_file: str = param('', 'identified model YAML (empty: the packaged one)',
-                            read_only=True)
-    lqr_file: str = param('', 'LQR weights YAML (empty: the packaged one)', read_only=True)
-    diagnostics_period_s: float = param(1.0, 'diagnostics period', unit='s', low=0.05,
-                                        high=60.0)
 
     def __post_init__(self) -> None:
         if len(self.relative_reference_m) != 3:
