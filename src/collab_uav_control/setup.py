@@ -27,6 +27,7 @@ setup(
         'console_scripts': [
             'front_autopilot = collab_uav_control.front_autopilot_node:main',
             'rear_controller = collab_uav_control.rear_controller_node:main',
+            'safety_supervisor = collab_uav_control.safety_supervisor_node:main',
         ],
     },
 )

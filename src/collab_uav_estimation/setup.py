@@ -25,6 +25,9 @@ setup(
     extras_require={'test': ['pytest']},
     entry_points={
         'console_scripts': [
+            'state_estimator = collab_uav_estimation.state_estimator_node:main',
+            'relative_estimator = collab_uav_estimation.relative_estimator_node:main',
+            'target_pose = collab_uav_estimation.target_pose_node:main',
         ],
     },
 )

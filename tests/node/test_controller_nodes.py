@@ -255,3 +255,30 @@ def test_bad_params_file_exits_with_a_message_naming_file_and_key(tmp_path, doma
     assert result.returncode == 2
     assert str(bad) in result.stderr and "'input_timeout_s'" in result.stderr
     assert 'below the minimum' in result.stderr
+
+
+def test_safety_hold_freezes_the_front_reference_and_land_hovers(front):
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import String
+    node, h, ex, steady = front
+    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    action = h.node.create_publisher(String, '/safety/action', latched)
+    h.set_time(1.0)
+    h.pub('/front/reference', PoseStamped).publish(pose_msg(1.0, (1.0, 0.0, 1.0)))
+    spin_until(ex, lambda: node.references.has_any())
+    action.publish(String(data='hold'))
+    assert spin_until(ex, lambda: node.safety_action == 'hold')
+    h.pub('/mocap/front/pose', PoseStamped).publish(pose_msg(1.0, (0.0, 0.0, 1.0)))
+    assert spin_until(ex, lambda: len(h.commands) > 0)
+    # holding where it is: no pull towards the 1 m reference
+    np.testing.assert_allclose(command_of(h.commands[-1])[:3], 0.0, atol=1e-9)
+    action.publish(String(data='land_both'))
+    assert spin_until(ex, lambda: node.safety_action == 'land_both')
+    h.pub('/mocap/front/pose', PoseStamped).publish(pose_msg(1.065, (0.0, 0.0, 1.0)))
+    assert spin_until(ex, lambda: len(h.commands) > 1)
+    assert np.all(command_of(h.commands[-1]) == 0.0)
+    action.publish(String(data='none'))
+    assert spin_until(ex, lambda: node.safety_action == 'none')
+    h.pub('/mocap/front/pose', PoseStamped).publish(pose_msg(1.13, (0.0, 0.0, 1.0)))
+    assert spin_until(ex, lambda: command_of(h.commands[-1])[0] > 0)

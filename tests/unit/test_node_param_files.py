@@ -12,6 +12,12 @@ from collab_uav_common.params import build_config
 NODE_CONFIGS = {
     'front_autopilot': ('collab_uav_control.front_autopilot_node', 'FrontAutopilotConfig'),
     'rear_controller': ('collab_uav_control.rear_controller_node', 'RearControllerConfig'),
+    'state_estimator': ('collab_uav_estimation.state_estimator_node', 'StateEstimatorConfig'),
+    'relative_estimator': ('collab_uav_estimation.relative_estimator_node',
+                           'RelativeEstimatorConfig'),
+    'target_pose_estimator': ('collab_uav_estimation.target_pose_node', 'TargetPoseConfig'),
+    'safety_supervisor': ('collab_uav_control.safety_supervisor_node',
+                          'SafetySupervisorNodeConfig'),
 }
 
 

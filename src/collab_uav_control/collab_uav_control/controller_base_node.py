@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import TwistStamped
+from std_msgs.msg import String
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.time import Time
@@ -63,8 +64,21 @@ class ControllerNode(Node):
         self._last_command_stamp_s: float | None = None
         self._last_command_msg: TwistStamped | None = None
         self._was_hovering_for: tuple[str, ...] = ()
+        # The safety supervisor's coordinated action for the formation (none, hold, land_both).
+        self.safety_action = 'none'
+        self.create_subscription(String, '/safety/action', self._on_safety_action, qos.LATCHED)
         self.create_timer(control_period_s, self._watchdog, clock=self._steady)
         self.create_timer(diagnostics_period_s, self.publish_diagnostics, clock=self._steady)
+
+    def _on_safety_action(self, msg: String) -> None:
+        action = msg.data.strip()
+        if action not in ('none', 'hold', 'land_both'):
+            self.get_logger().warning(f'unknown safety action {action!r} ignored',
+                                      throttle_duration_sec=5.0)
+            return
+        if action != self.safety_action:
+            self.get_logger().warning(f'safety action: {action}')
+        self.safety_action = action
 
     # --- output -------------------------------------------------------------------------------
     def publish_command(self, command: np.ndarray, stamp: Time | None = None) -> None:
@@ -128,6 +142,7 @@ class ControllerNode(Node):
             'commands_published': self.commands_published,
             'hover_commands': self.hover_commands,
             'last_command': ' '.join(f'{c:+.3f}' for c in self.last_command),
+            'safety_action': self.safety_action,
         }
         for name, count in self.guard.rejected.items():
             values[f'rejected_{name}'] = count

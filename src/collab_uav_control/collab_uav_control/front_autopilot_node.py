@@ -21,7 +21,8 @@ from collab_uav_common.ros import conversions, qos
 from collab_uav_common.ros.entry import run_node
 from collab_uav_common.ros.parameters import declare_config
 from collab_uav_control.controller_base_node import ControllerConfig, ControllerNode
-from collab_uav_control.controllers import FrontAutopilot, PoseDifferentiator, VehicleState
+from collab_uav_control.controllers import (HOVER, FrontAutopilot, PoseDifferentiator,
+                                            VehicleState)
 from collab_uav_control.gains import vehicle_gains
 from collab_uav_control.reference_schedule import ReferenceSchedule
 
@@ -60,6 +61,7 @@ class FrontAutopilotNode(ControllerNode):
         self.core = FrontAutopilot(gains, self.config.control_period_s,
                                    tuple(self.config.reference_filter_tau_s))
         self.references = ReferenceSchedule()
+        self._hold_reference: np.ndarray | None = None
         self.rejected_references = 0
         self._differentiator = PoseDifferentiator(self.config.mocap_velocity_tau_s)
         self.create_subscription(PoseStamped, 'reference', self._on_reference, qos.COMMAND)
@@ -125,7 +127,24 @@ class FrontAutopilotNode(ControllerNode):
         if action == 'repeat':
             self.repeat_last_command()
         elif action == 'new':
-            self.publish_command(self.core.step(reference, state), stamp)
+            self.publish_command(self._safe_command(reference, state), stamp)
+
+    def _safe_command(self, reference: np.ndarray, state: VehicleState) -> np.ndarray:
+        """The LQR command, under the safety supervisor's action.
+
+        hold: keep the position and heading where the hold began (the formation stops);
+        land_both: hover while the drones' firmware lands them.
+        """
+        if self.safety_action == 'land_both':
+            self.core.note_applied(HOVER)
+            return HOVER.copy()
+        if self.safety_action == 'hold':
+            if self._hold_reference is None:
+                self._hold_reference = np.array([*state.position_m, state.rpy_rad[2]])
+            reference = self._hold_reference
+        else:
+            self._hold_reference = None
+        return self.core.step(reference, state)
 
     def diagnostic_values(self) -> dict[str, object]:
         values = super().diagnostic_values()

@@ -23,7 +23,8 @@ from collab_uav_common.ros import conversions, qos
 from collab_uav_common.ros.entry import run_node
 from collab_uav_common.ros.parameters import declare_config
 from collab_uav_control.controller_base_node import ControllerConfig, ControllerNode
-from collab_uav_control.controllers import (PoseDifferentiator, RearController, RelativeState,
+from collab_uav_control.controllers import (HOVER, PoseDifferentiator, RearController,
+                                            RelativeState,
                                             relative_state_from_poses)
 from collab_uav_control.gains import vehicle_gains
 from collab_uav_control.reference_schedule import ReferenceSchedule
@@ -195,7 +196,11 @@ class RearControllerNode(ControllerNode):
         if action == 'repeat':
             self.repeat_last_command()
         elif action == 'new':
-            self.publish_command(self.core.step(reference, state), stamp)
+            if self.safety_action == 'land_both':  # hover while the firmware lands
+                self.core.note_applied(HOVER)
+                self.publish_command(HOVER, stamp)
+            else:  # on hold the rear keeps the relative position: the formation stops with it
+                self.publish_command(self.core.step(reference, state), stamp)
 
     def diagnostic_values(self) -> dict[str, object]:
         values = super().diagnostic_values()

@@ -323,12 +323,31 @@ class SimulatorNode(Node):
             self.relative_pub.publish(sm.pose_msg(
                 t, 'rear/base_link', truth.relative_position,
                 quaternion_from_rpy(0.0, 0.0, float(truth.relative_yaw))))
+        if self.step_count == 0 and not resend and self.config.publish_sensors:
+            self._publish_initial_imu()
         if resend or self.step_count == 0:
             for sample in self._last_mocap.values():
                 self._publish_mocap(sample)
         self._last_publish = time.monotonic()
         self._wait_started = self._last_publish if not resend else self._wait_started
         self._accepting = True
+
+    def _publish_initial_imu(self) -> None:
+        """An IMU sample at t = 0 from the initial truth (noise-free), like the initial motion
+        capture: the navdata stream of a drone that is already flying, so on-board estimators and
+        the camera-mode rear controller can act on period 0."""
+        from collab_uav_common.geometry import rotation_from_quaternion
+        truth, imu_cfg = self._truth, self.sim_config.sensors.imu
+        gravity = self.sim_config.physics.gravity
+        for i, name in enumerate(self.names):
+            q = truth.uav_quaternion[i]
+            specific_force = rotation_from_quaternion(q).T @ (
+                np.asarray(truth.uav_acceleration[i]) + np.array([0.0, 0.0, gravity]))
+            data = {'orientation': q, 'angular_velocity': truth.uav_body_rates[i],
+                    'linear_acceleration': specific_force}
+            self.pubs[name]['imu'].publish(sm.imu_msg(
+                self.sim.time, f'{name}/base_link', data, imu_cfg.attitude_noise ** 2,
+                imu_cfg.gyro_noise ** 2, imu_cfg.accel_noise ** 2))
 
     def _publish_mocap(self, sample) -> None:
         self.pubs[sample.uav]['mocap'].publish(sm.pose_msg(

@@ -229,7 +229,7 @@ def main(argv: list[str] | None = None) -> int:
     put('image_latency_p99_default_profile_ms', ipc_default['image_msg_latency_p99_ms'], 'ms',
         'Fast DDS defaults (512 KiB SHM segment)')
     try:
-        from collab_uav_estimation import bench_latency  # camera frame → rear command
+        from collab_uav_sim.tools import bench_latency  # camera frame → rear command
         lat = bench_latency.run()
         put('frame_to_command_median_ms', lat['frame_to_command_median_ms'], 'ms',
             'collab_uav_estimation.bench_latency, separate processes')

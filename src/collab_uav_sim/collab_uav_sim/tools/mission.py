@@ -70,9 +70,12 @@ def graph_specs(scenario: Scenario, out: Path, args: argparse.Namespace,
                  '-p', 'reference_filter_tau_s:=' + _list(scenario.rear_reference_filter_tau_s),
                  '-p', 'relative_reference_m:=' + _list(scenario.relative_reference_m),
                  '-p', f'yaw_gain:={scenario.rear_yaw_gain}']
+    from collab_uav_sim.tools.estimation_specs import estimation_specs
     specs = [
         ProcessSpec('recorder', recorder),
         ProcessSpec('simulator', executable('simulator'), sim_args),
+        # the on-board estimators the scenario needs (none with motion capture)
+        *estimation_specs(scenario),
         ProcessSpec('front_autopilot', executable('front_autopilot'), front_args),
         ProcessSpec('rear_controller', executable('rear_controller'), rear_args),
     ]

@@ -1,0 +1,101 @@
+"""The vision scenario (paper §7.4) flown through the whole process graph (issue 4).
+
+Simulator with the rear camera, front autopilot on its odometry, rear controller on the camera
+relative state, the three estimator processes of ``estimation_specs`` and the bag recorder: the
+processes of ``collab-uav mission`` (``mission.graph_specs``, plus ``estimation_specs`` if the
+runner does not include them yet).
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from collab_uav_sim.bag_reader import pose_series, read_bag
+from collab_uav_sim.bringup import Graph
+from collab_uav_sim.scenario import load_scenario
+from collab_uav_sim.tools.estimation_specs import estimation_specs
+from collab_uav_sim.tools.mission import graph_specs
+
+pytestmark = pytest.mark.graph
+
+DURATION_S = 12.0  # the step is at 5 s; the full scenario is 30 s
+
+
+def fly(scenario_name: str, out: Path, domain_id: int, duration_s: float) -> Path:
+    """Run the scenario for ``duration_s`` sim seconds; return the bag folder."""
+    from collab_uav_common.config import config_dir
+    scenario = load_scenario(scenario_name)
+    args = argparse.Namespace(realtime=False, record_images=False)
+    specs = graph_specs(scenario, out, args, duration_s, scenario.seed)
+    names = {s.name for s in specs}
+    # the mission runner starts the estimators itself once it calls estimation_specs
+    specs += [s for s in estimation_specs(scenario) if s.name not in names]
+    assert len({s.name for s in specs}) == len(specs)
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+               FASTRTPS_DEFAULT_PROFILES_FILE=str(config_dir() / 'fastdds_shm.xml'))
+    log = out / 'logs' / 'simulator.log'
+    deadline = time.monotonic() + 150.0
+    with Graph(specs, out / 'logs', base_env=env) as graph:
+        while 'scenario complete' not in (log.read_text() if log.is_file() else ''):
+            graph.check()
+            assert time.monotonic() < deadline, 'the mission did not finish:\n' + graph.tail(
+                'simulator')
+            time.sleep(0.2)
+        time.sleep(0.3)  # the last messages reach the recorder
+        graph.stop([s.name for s in specs if s.name != 'recorder'])
+        graph.stop(['recorder'], grace_s=10.0)
+    return out / 'bag'
+
+
+@pytest.fixture(scope='module')
+def vision_x_bag(tmp_path_factory):
+    from conftest import next_domain_id
+    return read_bag(fly('vision_x', tmp_path_factory.mktemp('vision'), next_domain_id(),
+                        DURATION_S))
+
+
+def test_estimation_specs_start_the_estimators_only_when_the_scenario_needs_them():
+    names = [s.name for s in estimation_specs(load_scenario('vision_x'))]
+    assert names == ['front_state_estimator', 'target_pose_estimator', 'relative_estimator']
+    assert estimation_specs(load_scenario('step_x')) == []
+    front = estimation_specs(load_scenario('vision_x'))[0]
+    assert 'initial_position_m:=[1.25, 0.0, 1.0]' in front.ros_args
+
+
+def test_rear_uav_holds_the_2_5_m_relative_reference_on_the_camera(vision_x_bag):
+    t, rel, _ = pose_series(vision_x_bag, '/sim/relative_pose', stamp='header')
+    assert t[-1] > DURATION_S - 0.1, 'the run did not reach its end'
+    final = rel[t > t[-1] - 1.0].mean(axis=0)
+    assert abs(final[0] - 2.5) < 0.10 and abs(final[1]) < 0.10, final
+    # The front UAV really moved (the step), on its own drifting odometry.
+    _, front, _ = pose_series(vision_x_bag, '/sim/front/pose', stamp='header')
+    assert front[-1, 0] - front[0, 0] > 0.5
+
+
+def test_relative_estimate_tracks_the_truth_and_camera_fixes_flow(vision_x_bag):
+    t, rel, _ = pose_series(vision_x_bag, '/sim/relative_pose', stamp='header')
+    te, est, _ = pose_series(vision_x_bag, '/rear/relative_pose', stamp='header')
+    tt, _, _ = pose_series(vision_x_bag, '/rear/target_pose', stamp='header')
+    assert len(tt) > 0.9 * DURATION_S * 30, 'camera fixes missing'
+    # one estimate per period, stamped with the period's time (repeats carry the same stamp)
+    stamps = np.unique(te)
+    np.testing.assert_allclose(np.diff(stamps), 0.065, atol=1e-6)
+    truth = {round(x, 6): p for x, p in zip(t, rel)}
+    pairs = [(truth[round(x, 6)], p) for x, p in zip(te, est)
+             if x > 1.0 and round(x, 6) in truth]
+    err = np.array([a[:2] - b[:2] for a, b in pairs])
+    rms = np.sqrt(np.mean(err ** 2, axis=0))
+    assert np.all(rms < 0.05), rms
+
+
+def test_front_odometry_drifts_but_stays_near_the_truth(vision_x_bag):
+    to, odom, _ = pose_series(vision_x_bag, '/front/odom', stamp='header')
+    tf, truth, _ = pose_series(vision_x_bag, '/sim/front/pose', stamp='header')
+    assert len(np.unique(to)) >= int(DURATION_S / 0.065) - 2
+    final_error = np.linalg.norm(odom[-1, :2] - truth[-1, :2])
+    assert final_error < 0.5
