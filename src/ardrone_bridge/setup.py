@@ -25,6 +25,7 @@ setup(
     extras_require={'test': ['pytest']},
     entry_points={
         'console_scripts': [
+            'ardrone_bridge = ardrone_bridge.bridge_node:main',
         ],
     },
 )

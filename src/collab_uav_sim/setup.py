@@ -27,6 +27,7 @@ setup(
         'console_scripts': [
             'collab-uav = collab_uav_sim.cli:main',
             'simulator = collab_uav_sim.simulator_node:main',
+            'ardrone_emulator = collab_uav_sim.emulator_node:main',
         ],
     },
 )

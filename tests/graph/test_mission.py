@@ -141,3 +141,29 @@ def test_ctrl_c_stops_the_graph_and_leaves_a_readable_bag(tmp_path, domain_id):
     assert len(bag['/sim/relative_pose']) > 10
     time.sleep(0.5)
     assert _processes_on_domain(domain_id) == [], 'processes left behind'
+
+
+def test_a_killed_mission_takes_its_graph_with_it(tmp_path, domain_id):
+    """Even SIGKILL of the mission process (a test timeout, the OOM killer) leaves no process."""
+    import signal
+    import time
+    out = tmp_path / 'killed'
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+               ROS_DOMAIN_ID=str(domain_id))
+    proc = subprocess.Popen([CLI, 'mission', '--scenario', 'step_x', '--out', str(out),
+                             '--domain-id', str(domain_id), '--quiet', '--duration', '600'],
+                            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and len(_processes_on_domain(domain_id)) < 5:
+            time.sleep(0.2)
+        assert len(_processes_on_domain(domain_id)) >= 5  # the mission and its graph
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=10)
+        deadline = time.monotonic() + 20
+        while time.monotonic() < deadline and _processes_on_domain(domain_id):
+            time.sleep(0.2)
+        assert _processes_on_domain(domain_id) == [], 'processes left behind'
+    finally:
+        for pid in _processes_on_domain(domain_id):
+            os.kill(pid, signal.SIGKILL)

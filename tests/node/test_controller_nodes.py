@@ -215,7 +215,7 @@ def test_rear_camera_mode_uses_the_observer_outputs(rear_factory):
     vel = TwistWithCovarianceStamped()
     vel.header.stamp = seconds_to_stamp(3.0)
     h.pub('/rear/relative_velocity', TwistWithCovarianceStamped).publish(vel)
-    spin_until(ex, lambda: node._imu is not None and node._velocity is not None)
+    spin_until(ex, lambda: node._imu is not None and len(node._velocities) > 0)
     rel = PoseWithCovarianceStamped()
     rel.header.stamp = seconds_to_stamp(3.0)
     rel.pose.pose.position.x = 2.0  # closer than the 3.5 m reference: back off

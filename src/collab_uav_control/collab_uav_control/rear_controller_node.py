@@ -48,6 +48,10 @@ class RearControllerConfig(ControllerConfig):
         [0.0, 0.0, 0.0], 'low-pass time constants on the relative reference x, y, z (0 = off)',
         unit='s', low=0.0, high=60.0)
     yaw_gain: float = param(1.0, 'K_psi of eq. (25)', unit='1/rad', low=0.0, high=20.0)
+    camera_sync: str = param('latest', "camera mode: the rear IMU sample paired with a relative "
+                             "estimate: 'exact' (same stamp; lockstep simulation) or 'latest' "
+                             "(latest at or before it; real flights)", choices=('exact', 'latest'),
+                             read_only=True)
     mocap_max_skew_s: float = param(0.001, 'largest stamp difference between the two '
                                     'motion-capture poses combined into one relative state',
                                     unit='s', low=0.0, high=1.0)
@@ -81,7 +85,9 @@ class RearControllerNode(ControllerNode):
         self.create_subscription(PoseStamped, 'relative_reference', self._on_reference,
                                  qos.COMMAND)
         if self.config.state_source == 'camera':
-            self._velocity: np.ndarray | None = None
+            self._velocities: dict[int, np.ndarray] = {}
+            self._imus: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+            self._poses: dict[int, tuple[np.ndarray, object]] = {}
             self._imu: tuple[np.ndarray, np.ndarray] | None = None
             self.create_subscription(PoseWithCovarianceStamped, 'relative_pose',
                                      self._on_relative_pose, qos.STATE)
@@ -111,6 +117,10 @@ class RearControllerNode(ControllerNode):
         self.references.add(Time.from_msg(msg.header.stamp).nanoseconds * 1e-9, reference)
 
     # --- camera mode ---------------------------------------------------------------------------
+    # The observer publishes relative_pose and relative_velocity with one stamp; they are paired by
+    # it, so a command never mixes two periods' estimates whatever order DDS delivers them in.
+    # The rear attitude comes from the IMU: with camera_sync 'exact' (lockstep simulation, one
+    # navdata sample per period) the sample of the same stamp, else the latest at or before it.
     def _on_relative_velocity(self, msg: TwistWithCovarianceStamped) -> None:
         v = msg.twist.twist.linear
         velocity = np.array([v.x, v.y, v.z], dtype=float)
@@ -118,7 +128,9 @@ class RearControllerNode(ControllerNode):
             self.guard.mark_rejected('relative_velocity')
             return
         self.guard.mark_fresh('relative_velocity')
-        self._velocity = velocity
+        self._velocities[self._stamp_ns(msg)] = velocity
+        self._trim(self._velocities)
+        self._try_camera_commands()
 
     def _on_imu(self, msg: Imu) -> None:
         q = msg.orientation
@@ -134,7 +146,10 @@ class RearControllerNode(ControllerNode):
             self.guard.mark_rejected('imu')
             return
         self.guard.mark_fresh('imu')
+        self._imus[self._stamp_ns(msg)] = (attitude, rates)
+        self._trim(self._imus)
         self._imu = (attitude, rates)
+        self._try_camera_commands()
 
     def _on_relative_pose(self, msg: PoseWithCovarianceStamped) -> None:
         p = msg.pose.pose.position
@@ -143,14 +158,43 @@ class RearControllerNode(ControllerNode):
             self.guard.mark_rejected('relative_pose')
             return
         self.guard.mark_fresh('relative_pose')
-        if self._velocity is None or self._imu is None or self.guard.stale_inputs():
-            return
-        attitude, rates = self._imu
-        # The front UAV's attitude is not measured on board: the relative attitude of the model
-        # (front minus rear) is taken as minus the rear's own, the front's a disturbance.
-        state = RelativeState(position, self._velocity, -attitude, -rates,
-                              math.atan2(position[1], position[0]))
-        self._act(state, Time.from_msg(msg.header.stamp))
+        self._poses[self._stamp_ns(msg)] = (position, msg.header.stamp)
+        self._trim(self._poses)
+        self._try_camera_commands()
+
+    @staticmethod
+    def _stamp_ns(msg) -> int:
+        return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+    @staticmethod
+    def _trim(buffer: dict, keep: int = 50) -> None:
+        while len(buffer) > keep:
+            buffer.pop(min(buffer))
+
+    def _imu_for(self, stamp_ns: int) -> tuple[np.ndarray, np.ndarray] | None:
+        if stamp_ns in self._imus:
+            return self._imus[stamp_ns]
+        if self.config.camera_sync == 'exact':
+            return None
+        earlier = [t for t in self._imus if t <= stamp_ns]
+        return self._imus[max(earlier)] if earlier else self._imu
+
+    def _try_camera_commands(self) -> None:
+        for stamp_ns in sorted(self._poses):
+            velocity = self._velocities.get(stamp_ns)
+            imu = self._imu_for(stamp_ns)
+            if velocity is None or imu is None:
+                continue
+            position, stamp_msg = self._poses.pop(stamp_ns)
+            for older in [t for t in self._poses if t < stamp_ns]:
+                self._poses.pop(older)  # superseded: never act on an older estimate afterwards
+            attitude, rates = imu
+            # The front UAV's attitude is not measured on board: the relative attitude of the
+            # model (front minus rear) is taken as minus the rear's own, the front's a
+            # disturbance.
+            state = RelativeState(position, velocity, -attitude, -rates,
+                                  math.atan2(position[1], position[0]))
+            self._act(state, Time.from_msg(stamp_msg))
 
     # --- motion-capture mode ---------------------------------------------------------------------
     def _on_mocap(self, msg: PoseStamped, which: str) -> None:

@@ -50,6 +50,22 @@ def python_module(module: str) -> list[str]:
     return [sys.executable, '-m', module]
 
 
+def _die_with_parent() -> None:
+    """In the child before exec: get SIGTERM when the graph's parent dies, even by SIGKILL.
+
+    The children run in sessions of their own (so a terminal's Ctrl-C reaches the graph once,
+    through us); without this, a parent killed outright (a test timeout, the OOM killer) would
+    leave them running. Linux only (prctl PR_SET_PDEATHSIG); elsewhere a no-op.
+    """
+    try:
+        import ctypes
+        libc = ctypes.CDLL(None, use_errno=True)
+        PR_SET_PDEATHSIG = 1
+        libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+    except (OSError, AttributeError):
+        pass
+
+
 class Graph:
     """A running set of processes; use as a context manager so they are always stopped."""
 
@@ -83,7 +99,8 @@ class Graph:
             try:
                 self.procs[spec.name] = subprocess.Popen(
                     cmd, env=env, stdout=log, stderr=subprocess.STDOUT,
-                    stdin=subprocess.DEVNULL, start_new_session=True)
+                    stdin=subprocess.DEVNULL, start_new_session=True,
+                    preexec_fn=_die_with_parent)
             except OSError as err:
                 self.stop()
                 raise GraphError(f'cannot start {spec.name}: {err}') from None

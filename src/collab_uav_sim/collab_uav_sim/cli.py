@@ -18,6 +18,13 @@ SUBCOMMANDS: dict[str, tuple[str, str, str]] = {
                "the paper's figures of merit from a bag: metrics.json, report.md, plots"),
     'topic': ('collab_uav_sim.tools.topic', 'run', 'list, info, echo, hz: like `ros2 topic`'),
     'replay': ('collab_uav_sim.tools.replay', 'run', 'republish a bag with its timing'),
+    'teleop': ('collab_uav_sim.tools.teleop', 'run',
+               "keyboard control of the front UAV's reference"),
+    'emulate': ('collab_uav_sim.tools.emulate', 'run',
+                'emulated AR.Drone 2.0s on loopback addresses, backed by the simulator'),
+    'fly': ('collab_uav_sim.tools.fly', 'run',
+            'the flight graph with two ardrone_bridge processes (real or emulated drones)'),
+    'record': ('collab_uav_sim.tools.recorder', 'run', 'record topics into a rosbag2 MCAP bag'),
     'demo': ('collab_uav_sim.demo', 'run', 'what `make demo` runs'),
 }
 

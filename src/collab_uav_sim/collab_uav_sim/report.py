@@ -151,6 +151,21 @@ def compute_metrics(series: dict[str, Any]) -> dict[str, Any]:
         'scenario': series['scenario'].get('name'),
         'paper_table': (series['scenario'].get('paper') or {}).get('table'),
     }
+    # With truth in the bag, the same figures measured on the estimates as well: what the
+    # controllers saw (the paper's on-board numbers may be either; section 7.4 does not say).
+    if front_src == 'truth' and 'front_estimate' in series:
+        t_e, p_e, src = series['front_estimate']
+        ref_at_e = piecewise_reference(t_e, t_ref, ref[:, :3])
+        metrics['front_estimate'] = {a: front_axis_metrics(t_e, p_e[:, i], ref_at_e[:, i], start)
+                                     for i, a in enumerate(AXES)}
+        metrics['sources']['front_estimate'] = src
+    if rel_src == 'truth' and 'relative_estimate' in series:
+        t_e, p_e, src = series['relative_estimate']
+        rel_ref_e = piecewise_reference(t_e, t_rr, rel_ref, default_rel)
+        metrics['relative_estimate'] = {
+            a: relative_axis_metrics(t_e, p_e[:, i], rel_ref_e[:, i], start)
+            for i, a in enumerate(AXES)}
+        metrics['sources']['relative_estimate'] = src
     return _round(metrics)
 
 
@@ -189,59 +204,106 @@ def markdown_report(metrics: dict[str, Any], bag_path: str) -> str:
         lines.append(f'| {a} | {_fmt(m["step_m"], "m", 1, 2)} | {_fmt(m["settling_time_s"], "s")}'
                      f' | {_fmt(p[0], "s")} | {_fmt(m["overshoot_m"], "cm", 100)} | '
                      f'{_fmt(p[1], "cm", 100)} |')
-    lines += ['', 'The paper reports each axis from its own step experiment; compare the row of '
+    sources = metrics.get('sources', {})
+    on_board = [k for k in ('front_estimate', 'relative_estimate') if k in metrics
+                and sources.get(k) not in (None, 'motion capture', '/mocap/front/pose')]
+    if on_board:
+        lines += ['', '## The same, measured on the on-board estimates', '',
+                  'What the controllers saw (' + ', '.join(f'{k.split("_")[0]}: '
+                                                           f'`{sources[k]}`' for k in on_board)
+                  + '); the truth above is what the vehicles did.', '',
+                  '| axis | front settling (5 %) | front overshoot | relative settling (5 cm) | '
+                  'relative max error | relative RMS error |', '|---|---|---|---|---|---|']
+        for a in AXES:
+            f = metrics.get('front_estimate', {}).get(a, {}) if 'front_estimate' in on_board \
+                else {}
+            r = metrics.get('relative_estimate', {}).get(a, {}) \
+                if 'relative_estimate' in on_board else {}
+            lines.append(f'| {a} | {_fmt(f.get("settling_time_s"), "s")} | '
+                         f'{_fmt(f.get("overshoot_m"), "cm", 100)} | '
+                         f'{_fmt(r.get("settling_time_s"), "s")} | '
+                         f'{_fmt(r.get("max_error_m"), "cm", 100)} | '
+                         f'{_fmt(r.get("rms_error_m"), "cm", 100, 2)} |')
+    lines += ['', 'Settling 0.0 s: the error never left the band; —: the axis did not step, or '
+              'the run ended outside the band.', '',
+              'The paper reports each axis from its own step experiment; compare the row of '
               'the axis this scenario steps. See docs/reproduction.md for why simulation and '
               'flight differ.', '']
     return '\n'.join(lines)
 
 
+def _draw_axis(ax_front, ax_rel, series: dict[str, Any], metrics: dict[str, Any], i: int,
+               letters: str) -> None:
+    """One axis of Figs. 6–8: front position (left) and relative position (right)."""
+    a = AXES[i]
+    t_ref, ref = series['front_reference']
+    t_rr, rel_ref, default_rel = series['relative_reference']
+    if 'front_truth' in series:
+        t, p = series['front_truth']
+        ax_front.plot(t, p[:, i], label='truth', color='k', lw=1.2)
+        ax_front.step(t, piecewise_reference(t, t_ref, ref[:, :3])[:, i], where='post',
+                      label='reference', color='tab:red', lw=1.0, ls='--')
+    if 'front_estimate' in series:
+        t, p, src = series['front_estimate']
+        ax_front.plot(t, p[:, i], label=f'estimate ({src})', color='tab:blue', lw=0.8,
+                      alpha=0.8)
+    mf = metrics['front'][a]
+    title = f'({letters[0]}) front {a.upper()} position'
+    if mf.get('settling_time_s') is not None:
+        title += f': settling {mf["settling_time_s"]:.1f} s'
+    ax_front.set_title(title, fontsize=10)
+    ax_front.set_ylabel(f'{a} [m]')
+    ax_front.grid(alpha=0.3)
+    if 'relative_truth' in series:
+        t, p = series['relative_truth']
+        ax_rel.plot(t, p[:, i], label='truth', color='k', lw=1.2)
+        ax_rel.step(t, piecewise_reference(t, t_rr, rel_ref, default_rel)[:, i], where='post',
+                    label='reference', color='tab:red', lw=1.0, ls='--')
+    if 'relative_estimate' in series:
+        t, p, src = series['relative_estimate']
+        ax_rel.plot(t, p[:, i], label=f'estimate ({src})', color='tab:blue', lw=0.8, alpha=0.8)
+    m = metrics['relative'][a]
+    ax_rel.set_title(f'({letters[1]}) relative {a.upper()} position: max error '
+                     f'{100 * (m["max_error_m"] or 0):.1f} cm, RMS '
+                     f'{100 * (m["rms_error_m"] or 0):.2f} cm', fontsize=10)
+    ax_rel.set_ylabel(f'{a} [m]')
+    ax_rel.grid(alpha=0.3)
+
+
 def write_plots(series: dict[str, Any], metrics: dict[str, Any], out: Path) -> list[Path]:
-    """Figs. 6–8 style: per axis, the front position and the relative position against time."""
+    """Figs. 6–8 style: ``positions.png`` (every axis: front position and relative position
+    against time, reference, estimate and truth) and one ``axis_<a>.png`` per axis (the pair of
+    panels the paper shows for the axis an experiment steps)."""
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
 
-    t_ref, ref = series['front_reference']
-    t_rr, rel_ref, default_rel = series['relative_reference']
+    name = metrics.get('scenario') or 'run'
     fig, axes = plt.subplots(3, 2, figsize=(11, 9), sharex=True)
-    for i, a in enumerate(AXES):
-        ax = axes[i, 0]
-        if 'front_truth' in series:
-            t, p = series['front_truth']
-            ax.plot(t, p[:, i], label='truth', color='k', lw=1.2)
-            ax.step(t, piecewise_reference(t, t_ref, ref[:, :3])[:, i], where='post',
-                    label='reference', color='tab:red', lw=1.0, ls='--')
-        if 'front_estimate' in series:
-            t, p, src = series['front_estimate']
-            ax.plot(t, p[:, i], label=f'estimate ({src})', color='tab:blue', lw=0.8, alpha=0.8)
-        ax.set_ylabel(f'{a} [m]')
-        ax.set_title(f'({"ace"[i]}) front {a.upper()} position', fontsize=10)
-        ax.grid(alpha=0.3)
-        ax = axes[i, 1]
-        if 'relative_truth' in series:
-            t, p = series['relative_truth']
-            ax.plot(t, p[:, i], label='truth', color='k', lw=1.2)
-            ax.step(t, piecewise_reference(t, t_rr, rel_ref, default_rel)[:, i], where='post',
-                    label='reference', color='tab:red', lw=1.0, ls='--')
-        if 'relative_estimate' in series:
-            t, p, src = series['relative_estimate']
-            ax.plot(t, p[:, i], label=f'estimate ({src})', color='tab:blue', lw=0.8, alpha=0.8)
-        m = metrics['relative'][a]
-        ax.set_title(f'({"bdf"[i]}) relative {a.upper()} position: max error '
-                     f'{100 * (m["max_error_m"] or 0):.1f} cm, RMS {100 * (m["rms_error_m"] or 0):.2f}'
-                     ' cm', fontsize=10)
-        ax.grid(alpha=0.3)
+    for i in range(len(AXES)):
+        _draw_axis(axes[i, 0], axes[i, 1], series, metrics, i, ('ab', 'cd', 'ef')[i])
     for ax in axes[-1]:
         ax.set_xlabel('sim time [s]')
     axes[0, 0].legend(fontsize=8)
     axes[0, 1].legend(fontsize=8)
-    fig.suptitle(f'{metrics.get("scenario") or "run"}: front position and relative position',
-                 fontsize=12)
+    fig.suptitle(f'{name}: front position and relative position', fontsize=12)
     fig.tight_layout()
-    path = out / 'positions.png'
-    fig.savefig(path, dpi=90)
+    paths = [out / 'positions.png']
+    fig.savefig(paths[0], dpi=90)
     plt.close(fig)
-    return [path]
+    for i, a in enumerate(AXES):
+        fig, (ax_front, ax_rel) = plt.subplots(1, 2, figsize=(11, 3.6), sharex=True)
+        _draw_axis(ax_front, ax_rel, series, metrics, i, 'ab')
+        for ax in (ax_front, ax_rel):
+            ax.set_xlabel('sim time [s]')
+            ax.legend(fontsize=8)
+        fig.suptitle(f'{name}: {a.upper()} axis', fontsize=11)
+        fig.tight_layout()
+        path = out / f'axis_{a}.png'
+        fig.savefig(path, dpi=90)
+        plt.close(fig)
+        paths.append(path)
+    return paths
 
 
 def report_bag(bag_path: str | Path, out: Path | None = None, plots: bool = True
@@ -285,5 +347,5 @@ def run(argv: list[str]) -> int:
     out = Path(args.out) if args.out else (target.parent if target.name == 'bag' else target)
     print(markdown_report(metrics, str(target)))
     print(f'wrote {out / "metrics.json"}, {out / "report.md"}'
-          + ('' if args.no_plots else f', {out / "positions.png"}'))
+          + ('' if args.no_plots else f', {out / "positions.png"}, {out / "axis_*.png"}'))
     return 0

@@ -124,7 +124,9 @@ class SensorSuite:
                     for i in range(n) for j, k in enumerate(self.KINDS)}
         self.schedules = {}
         for i, u in enumerate(config.uavs):
-            self.schedules[(i, 'imu')] = _Schedule(1.0 / s.imu_rate_hz)
+            imu_period = (config.physics.control_period if s.navdata_mode == 'period' else
+                          1.0 / s.imu_rate_hz)
+            self.schedules[(i, 'imu')] = _Schedule(imu_period)
             self.schedules[(i, 'velocity')] = _Schedule(1.0 / s.optical_flow.rate_hz)
             self.schedules[(i, 'sonar_height')] = _Schedule(1.0 / u.ultrasound_frequency)
             self.schedules[(i, 'battery')] = _Schedule(1.0 / s.battery.rate_hz)

@@ -156,7 +156,9 @@ class MocapConfig:
 
 @dataclass(frozen=True)
 class SensorsConfig:
-    """All sensors; navdata_mode 'full' (IMU 200 Hz) or 'demo' (15 Hz)."""
+    """All sensors; navdata_mode 'full' (IMU 200 Hz), 'demo' (15 Hz) or 'period' (one sample
+    per control period, stamped at the period's time: what a controller polling navdata every
+    0.065 s sees, as the paper's DevKit does, and what makes lockstep runs exact)."""
 
     navdata_mode: str = 'full'
     imu: ImuConfig = field(default_factory=ImuConfig)
@@ -168,7 +170,7 @@ class SensorsConfig:
     @property
     def imu_rate_hz(self) -> float:
         """Navdata (IMU) rate: 200 Hz full, 15 Hz demo."""
-        return 200.0 if self.navdata_mode == 'full' else 15.0
+        return {'full': 200.0, 'demo': 15.0}.get(self.navdata_mode, 15.0)
 
 
 def _default_uavs() -> tuple[UavConfig, ...]:
@@ -198,8 +200,9 @@ class SimConfig:
         if self.initial_flight_state not in ('landed', 'hovering'):
             raise ConfigError("must be 'landed' or 'hovering'", source=src,
                               key='initial_flight_state')
-        if self.sensors.navdata_mode not in ('full', 'demo'):
-            raise ConfigError("must be 'full' or 'demo'", source=src, key='sensors.navdata_mode')
+        if self.sensors.navdata_mode not in ('full', 'demo', 'period'):
+            raise ConfigError("must be 'full', 'demo' or 'period'", source=src,
+                              key='sensors.navdata_mode')
         positive = {
             'physics.gravity': self.physics.gravity,
             'physics.control_period': self.physics.control_period,

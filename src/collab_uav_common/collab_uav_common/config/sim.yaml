@@ -50,8 +50,10 @@ uavs:                             # one entry per UAV (1..4); order = Simulation
 initial_flight_state: landed      # landed | hovering (hovering starts airborne at takeoff_altitude)
 
 sensors:
-  navdata_mode: demo              # demo (15 Hz, as the bridge configures the drone: general:navdata_demo;
-                                  # the paper samples at 0.065 s) | full (200 Hz): IMU rate
+  navdata_mode: period            # IMU rate. period: one navdata sample per 0.065 s control period,
+                                  # at the period's time (the paper's DevKit polls navdata every
+                                  # period; lockstep camera runs are then exact) | demo: 15 Hz, what
+                                  # the drone sends with general:navdata_demo | full: 200 Hz
   imu:
     attitude_noise: 0.003         # rad, white, per axis
     attitude_bias_sigma: 0.005    # rad, constant per run (roll/pitch trim error)

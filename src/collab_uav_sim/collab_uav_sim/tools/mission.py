@@ -42,6 +42,13 @@ def build_parser() -> argparse.ArgumentParser:
                         help='also record camera images (large)')
     parser.add_argument('--domain-id', type=int, metavar='ID',
                         help='ROS_DOMAIN_ID of the run (default: $ROS_DOMAIN_ID, else 42)')
+    parser.add_argument('--over-wire', action='store_true',
+                        help='fly through emulated AR.Drones and two ardrone_bridge processes '
+                        'speaking the real protocol on loopback (real time)')
+    parser.add_argument('--front-ip', metavar='ADDR', help='--over-wire: loopback address of '
+                        'the emulated front drone (default 127.0.0.2)')
+    parser.add_argument('--rear-ip', metavar='ADDR', help='--over-wire: loopback address of '
+                        'the emulated rear drone (default 127.0.0.3)')
     parser.add_argument('--quiet', action='store_true', help='no progress line')
     parser.add_argument('--no-report', action='store_true',
                         help='do not compute the report (metrics.json, report.md, plots)')
@@ -61,6 +68,12 @@ def graph_specs(scenario: Scenario, out: Path, args: argparse.Namespace,
                 '-p', f'duration_s:={duration_s}', '-p', f'mode:={mode}']
     if scenario.relative_state == 'camera':
         sim_args += ['-p', 'camera_enabled:=true']
+        if mode == 'lockstep':  # one navdata sample per period: pair the rear IMU by stamp
+            rear_sync = ['-p', 'camera_sync:=exact']
+        else:
+            rear_sync = []
+    else:
+        rear_sync = []
     front_args = ['-r', '__ns:=/front', '--params-file', str(config_path('front_autopilot')),
                   '-p', 'use_sim_time:=true', '-p', f'state_source:={scenario.front_state}',
                   '-p', 'reference_filter_tau_s:=' + _list(scenario.front_reference_filter_tau_s),
@@ -69,7 +82,7 @@ def graph_specs(scenario: Scenario, out: Path, args: argparse.Namespace,
                  '-p', 'use_sim_time:=true', '-p', f'state_source:={scenario.relative_state}',
                  '-p', 'reference_filter_tau_s:=' + _list(scenario.rear_reference_filter_tau_s),
                  '-p', 'relative_reference_m:=' + _list(scenario.relative_reference_m),
-                 '-p', f'yaw_gain:={scenario.rear_yaw_gain}']
+                 '-p', f'yaw_gain:={scenario.rear_yaw_gain}', *rear_sync]
     from collab_uav_sim.tools.estimation_specs import estimation_specs
     specs = [
         ProcessSpec('recorder', recorder),
@@ -175,8 +188,12 @@ def run(argv: list[str]) -> int:
     os.environ['ROS_DOMAIN_ID'] = env['ROS_DOMAIN_ID']
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     try:
-        specs = graph_specs(scenario, out, args, duration, seed)
-    except GraphError as err:
+        if args.over_wire:
+            from collab_uav_sim.tools.over_wire import over_wire_specs
+            specs = over_wire_specs(scenario, out, args, duration, seed)
+        else:
+            specs = graph_specs(scenario, out, args, duration, seed)
+    except (GraphError, ConfigError) as err:
         print(f'collab-uav mission: error: {err}', file=sys.stderr)
         return 2
     print(f'mission {scenario.name}: {scenario.description}', file=sys.stderr)
@@ -228,7 +245,8 @@ def run(argv: list[str]) -> int:
         status = status or 1
     summary = {
         'scenario': scenario.name, 'scenario_file': scenario.source, 'seed': seed,
-        'duration_s': duration, 'mode': 'realtime' if args.realtime else scenario.mode,
+        'duration_s': duration, 'over_wire': bool(args.over_wire),
+        'mode': 'realtime' if (args.realtime or args.over_wire) else scenario.mode,
         'status': status, 'exit_codes': codes, 'wall_s_total': round(wall, 3),
         # sim time over wall time from the first /clock to the end: the graph's speed
         'flight_wall_s': None if flight_wall is None else round(flight_wall, 3),

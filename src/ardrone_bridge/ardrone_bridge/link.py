@@ -1,0 +1,791 @@
+"""The AR.Drone 2.0 link: AT commands out, navdata and video in, with the bridge's safety timers.
+
+Pure Python (sockets, threads, the codecs of this package; no rclpy). Two layers:
+
+* :class:`LinkCore` — the state machine, with time passed in (``now`` on a steady clock, seconds)
+  and no sockets: what to send at each tick, what to make of each navdata datagram. Unit tests
+  drive it with a fake clock.
+* :class:`ArdroneLink` — the sockets and threads around it: a tick thread on the steady clock, a
+  navdata receive thread, and the video TCP client with its
+  :class:`~ardrone_bridge.video.ArdroneVideoDecoder` in a worker process of its own
+  (:func:`video_worker`), so H.264 decoding never holds the GIL the keep-alive needs.
+
+Protocol (``/work/shared/reference/ardrone_protocol.md``, "reference §n"; docs/bridge.md):
+
+* Session start (§3.1): a trigger datagram ``01 00 00 00`` to drone:5554 from the navdata socket
+  (the drone streams navdata to the source address of the trigger); re-sent every
+  ``retrigger_s`` while no navdata arrives. On the first navdata the configuration handshake runs:
+  one ``AT*CONFIG`` at a time (``general:navdata_demo`` first), wait for state bit 6 (ACK), send
+  ``AT*CTRL=<seq>,5,0`` every tick until bit 6 clears, next one. No navdata for
+  ``session_timeout_s`` (2 s, the drone's link-loss time): a fresh session — sequence numbers
+  restart at 1, the handshake runs again. The REF take-off bit keeps its last commanded value
+  across sessions (no surprise land or take-off on a reconnect).
+* Every ``tick_s`` (30 ms, §2.3): ``AT*REF`` (once the drone's flight state is known: a bridge
+  started next to a flying drone must not send "land") and ``AT*PCMD``; ``AT*COMWDG`` first when
+  navdata reports the com-watchdog bit 30 outside bootstrap.
+* Command watchdog (reliability case #1): no fresh command for ``hover_timeout_s`` (250 ms) → PCMD
+  hover (flag 0) until a fresh command arrives; none for ``land_timeout_s`` (2 s) while flying →
+  land (take-off bit cleared). The bridge never sets the emergency bit while the drone flies; a
+  ``reset`` on the ground sends one tick with bit 8 (the drone toggles emergency on that edge).
+* Navdata is accepted only from ``(drone_ip, navdata_port)``; everything else is dropped and
+  counted (``link.foreign_navdata``); undecodable packets are counted by reason
+  (``navdata.<reason>``), out-of-order ones (``link.navdata_out_of_order``) too; a lower sequence
+  is accepted once after a com-watchdog packet (the drone resets its counter then, §2.3).
+
+Safety guard: a non-loopback ``drone_ip`` is refused unless ``allow_non_loopback`` is true, so no
+test or CI run can send a packet to a real network.
+"""
+from __future__ import annotations
+
+import collections
+import ipaddress
+import math
+import os
+import select
+import socket
+import sys
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from .at_commands import (CTRL_MODE_ACK, REF_BASE, REF_EMERGENCY_BIT, REF_TAKEOFF_BIT, AtCommand,
+                          AtEncoder, Comwdg, Config, Ctrl, Pcmd, Ref, config_value_text)
+from .errors import BridgeProtocolError, DecodeCounters
+from .navdata import DroneState, NavdataPacket, decode_navdata
+from .video import ArdroneVideoDecoder, DecodedFrame
+
+__all__ = [
+    'NAVDATA_TRIGGER',
+    'LinkConfigError',
+    'LinkConfig',
+    'TickOutput',
+    'LinkCore',
+    'ArdroneLink',
+    'video_worker',
+    'check_drone_address',
+    'resolve_bind_address',
+]
+
+#: The SDK's navdata trigger: int32 1 (unicast), reference §3.1.
+NAVDATA_TRIGGER = b'\x01\x00\x00\x00'
+
+
+class LinkConfigError(ValueError):
+    """A link setting is invalid or unsafe (e.g. a non-loopback drone address without opt-in)."""
+
+
+def check_drone_address(drone_ip: str, allow_non_loopback: bool) -> str:
+    """Validate the drone's IPv4 address; refuse non-loopback ones unless allowed.
+
+    Returns:
+        the normalised address text.
+    Raises:
+        LinkConfigError: not an IPv4 address, or not loopback without ``allow_non_loopback``.
+    """
+    try:
+        address = ipaddress.IPv4Address(str(drone_ip).strip())
+    except ValueError:
+        raise LinkConfigError(f'drone_ip {drone_ip!r} is not an IPv4 address') from None
+    if address.is_unspecified or address.is_multicast or str(address).endswith('.255'):
+        raise LinkConfigError(f'drone_ip {drone_ip} is not a unicast address')
+    if not address.is_loopback and not allow_non_loopback:
+        raise LinkConfigError(
+            f'drone_ip {drone_ip} is not a loopback address: refusing to send to a real network; '
+            'set allow_non_loopback to true to fly a real drone (docs/bridge.md)')
+    return str(address)
+
+
+def resolve_bind_address(bind_address: str, drone_ip: str) -> str:
+    """Local address of the bridge's sockets: ``auto`` → 127.0.0.1 for a loopback drone, else
+    0.0.0.0 (every interface; the drone answers to the trigger's source address)."""
+    if bind_address in ('', 'auto'):
+        return '127.0.0.1' if ipaddress.IPv4Address(drone_ip).is_loopback else '0.0.0.0'
+    try:
+        return str(ipaddress.IPv4Address(bind_address))
+    except ValueError:
+        raise LinkConfigError(f'bind_address {bind_address!r} is not an IPv4 address') from None
+
+
+@dataclass(frozen=True)
+class LinkConfig:
+    """Settings of one drone link (times in seconds on the steady clock).
+
+    Args:
+        drone_ip: the drone's address (factory AR.Drone: 192.168.1.1; tests: 127.0.0.x).
+        allow_non_loopback: permit a non-loopback ``drone_ip`` (real flights only).
+        bind_address: local address of the sockets (``auto``: see :func:`resolve_bind_address`).
+        at_port, navdata_port, video_port: the drone's ports (5556, 5554, 5555).
+        tick_s: AT send period (30 ms, Developer Guide).
+        hover_timeout_s: no fresh command for this long → PCMD hover (250 ms).
+        land_timeout_s: no fresh command for this long while flying → land (2 s).
+        retrigger_s: re-send the navdata trigger after this long without navdata.
+        session_timeout_s: no navdata for this long → fresh session (2 s).
+        config_ack_timeout_s: re-send a CONFIG whose ACK (bit 6) has not come by then.
+        configs: ``(key, value)`` CONFIG commands of the handshake, in order
+            (``general:navdata_demo`` is put first when absent).
+        navdata_demo: the mode requested (True: demo ≈ 15 Hz, False: full ≈ 200 Hz); used for the
+            link-quality estimate.
+        video: connect the TCP video client.
+        video_reconnect_s: delay between video connection attempts.
+        tick_nice: nice value asked for the tick thread (< 0 = higher priority, needs privilege;
+            0 = leave it).
+    """
+
+    drone_ip: str
+    allow_non_loopback: bool = False
+    bind_address: str = 'auto'
+    at_port: int = 5556
+    navdata_port: int = 5554
+    video_port: int = 5555
+    tick_s: float = 0.03
+    hover_timeout_s: float = 0.25
+    land_timeout_s: float = 2.0
+    retrigger_s: float = 0.3
+    session_timeout_s: float = 2.0
+    config_ack_timeout_s: float = 0.5
+    configs: tuple[tuple[str, str], ...] = ()
+    navdata_demo: bool = True
+    video: bool = True
+    video_reconnect_s: float = 1.0
+    tick_nice: int = -10
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, 'drone_ip',
+                           check_drone_address(self.drone_ip, self.allow_non_loopback))
+        object.__setattr__(self, 'bind_address',
+                           resolve_bind_address(self.bind_address, self.drone_ip))
+        for name in ('at_port', 'navdata_port', 'video_port'):
+            port = getattr(self, name)
+            if isinstance(port, bool) or not isinstance(port, int) or not 1 <= port <= 65535:
+                raise LinkConfigError(f'{name}={port!r} is not a port number')
+        for name in ('tick_s', 'hover_timeout_s', 'land_timeout_s', 'retrigger_s',
+                     'session_timeout_s', 'config_ack_timeout_s', 'video_reconnect_s'):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise LinkConfigError(f'{name}={value!r} must be a positive number of seconds')
+        if isinstance(self.tick_nice, bool) or not isinstance(self.tick_nice, int) or not (
+                -20 <= self.tick_nice <= 0):
+            raise LinkConfigError(f'tick_nice={self.tick_nice!r} must be an integer in [-20, 0]')
+        if not self.tick_s < self.hover_timeout_s < self.land_timeout_s:
+            raise LinkConfigError('need tick_s < hover_timeout_s < land_timeout_s')
+        demo = ('general:navdata_demo', config_value_text(bool(self.navdata_demo)))
+        configs = tuple((str(k), str(v)) for k, v in self.configs)
+        if not any(k == demo[0] for k, _ in configs):
+            configs = (demo, *configs)
+        for key, value in configs:
+            Config(key, value).args()  # refuses injection (quote, CR, LF) before anything is sent
+        object.__setattr__(self, 'configs', configs)
+
+    @property
+    def expected_navdata_hz(self) -> float:
+        """Navdata rate of the requested mode [Hz] (reference §3.1)."""
+        return 15.0 if self.navdata_demo else 200.0
+
+
+@dataclass
+class TickOutput:
+    """What one tick sends: AT datagrams to drone:at_port, and whether to send the trigger."""
+
+    datagrams: list[bytes] = field(default_factory=list)
+    commands: list[AtCommand] = field(default_factory=list)
+    send_trigger: bool = False
+
+
+class _ConfigStep:
+    """One CONFIG of the handshake and its phase: send → wait_ack → clear_ack → done."""
+
+    __slots__ = ('command', 'phase', 'sent_at')
+
+    def __init__(self, command: Config | None, phase: str = 'send') -> None:
+        self.command = command
+        self.phase = phase
+        self.sent_at = 0.0
+
+
+class LinkCore:
+    """The link's state machine (no sockets, no threads; ``now`` is steady-clock seconds).
+
+    Thread safety: callers serialise access (:class:`ArdroneLink` holds a lock).
+    """
+
+    def __init__(self, config: LinkConfig, counters: DecodeCounters | None = None) -> None:
+        self.config = config
+        self.counters = counters if counters is not None else DecodeCounters()
+        self.encoder = AtEncoder()
+        self.pcmd = Pcmd.hover()
+        self.last_command_at: float | None = None
+        self.commanded_fly: bool | None = None  # None until the drone's state is known
+        self.fly_since: float | None = None
+        self.emergency_pulse = False
+        self.hover_timed_out = False
+        self.drone_state: DroneState | None = None
+        self.last_packet: NavdataPacket | None = None
+        self.last_navdata_at: float | None = None
+        self.last_trigger_at: float | None = None
+        self.session_started_at: float | None = None
+        self.session = 0
+        self._navdata_seq: int | None = None
+        self._seq_reset_allowed = False
+        self._comwdg_pending = False
+        self._configs: collections.deque[_ConfigStep] = collections.deque()
+        self._rx_times: collections.deque[float] = collections.deque()
+        self.events: collections.Counter[str] = collections.Counter()
+        self.last_event: dict[str, float] = {}
+        self._new_session(None)
+
+    # ------------------------------------------------------------------ inputs from the graph
+    def set_command(self, pcmd: Pcmd | None, now: float) -> None:
+        """A fresh motion command (``None``: the caller's command was invalid → hover, and it
+        does not count as fresh: a stream of invalid commands ends in the watchdogs)."""
+        if pcmd is None:
+            self.pcmd = Pcmd.hover()
+            self.counters.increment('link.invalid_command')
+            return
+        self.pcmd = pcmd
+        self.last_command_at = now
+        if self.hover_timed_out:
+            self.hover_timed_out = False
+            self._event('command_resumed', now)
+
+    def takeoff(self, now: float) -> None:
+        """Ask to fly (REF bit 9 set from the next tick); starts the land watchdog's clock."""
+        if self.drone_state is not None and self.drone_state.emergency:
+            self._event('takeoff_refused_emergency', now)
+            return
+        if not self.commanded_fly:
+            self.fly_since = now
+        self.commanded_fly = True
+        self._event('takeoff', now)
+
+    def land(self, now: float) -> None:
+        """Ask to land (REF bit 9 cleared)."""
+        self.commanded_fly = False
+        self._event('land', now)
+
+    def reset(self, now: float) -> bool:
+        """Emergency toggle, only on the ground: one tick with REF bit 8. Returns False (and
+        counts ``reset_refused_in_flight``) while flying or commanded to fly."""
+        flying = bool(self.commanded_fly) or (self.drone_state is not None and
+                                              self.drone_state.fly)
+        if flying:
+            self._event('reset_refused_in_flight', now)
+            return False
+        self.emergency_pulse = True
+        self._event('reset', now)
+        return True
+
+    # ------------------------------------------------------------------ the tick
+    def tick(self, now: float) -> TickOutput:
+        """Everything to send at time ``now`` (call every ``tick_s``)."""
+        c = self.config
+        out = TickOutput()
+        # Session supervision: navdata silent for 2 s → the drone has dropped us; start again.
+        if self.last_navdata_at is not None and now - self.last_navdata_at > c.session_timeout_s:
+            self._new_session(now)
+            self._event('session_lost', now)
+        last_heard = self.last_navdata_at if self.last_navdata_at is not None else -math.inf
+        last_trigger = self.last_trigger_at if self.last_trigger_at is not None else -math.inf
+        if now - max(last_heard, last_trigger) >= c.retrigger_s:
+            out.send_trigger = True
+            self.last_trigger_at = now
+            self.counters.increment('link.triggers_sent')
+
+        commands: list[AtCommand] = []
+        if self._comwdg_pending:
+            commands.append(Comwdg())
+            self._comwdg_pending = False
+            self._event('comwdg_sent', now)
+        self._command_watchdogs(now)
+        if self.commanded_fly is not None:
+            value = REF_BASE | (REF_TAKEOFF_BIT if self.commanded_fly else 0)
+            # Bit 8 only on the ground (reset() refuses in flight; checked again here).
+            if self.emergency_pulse and not self.commanded_fly and not (
+                    self.drone_state is not None and self.drone_state.fly):
+                value |= REF_EMERGENCY_BIT
+            self.emergency_pulse = False
+            commands.append(Ref(value))
+        commands.append(self.pcmd if not self.hover_timed_out else Pcmd.hover())
+        handshake = self._handshake_command(now)
+        if handshake is not None:
+            commands.append(handshake)
+        out.commands = commands
+        out.datagrams = self.encoder.encode_batch(commands)
+        self.counters.increment('link.at_datagrams', len(out.datagrams))
+        self.counters.increment('link.at_commands', len(commands))
+        return out
+
+    def _command_watchdogs(self, now: float) -> None:
+        c = self.config
+        age = math.inf if self.last_command_at is None else now - self.last_command_at
+        if age >= c.hover_timeout_s and not self.hover_timed_out:
+            self.hover_timed_out = True
+            self._event('hover_timeout', now)
+        if self.commanded_fly:
+            since = max(self.last_command_at if self.last_command_at is not None else -math.inf,
+                        self.fly_since if self.fly_since is not None else -math.inf)
+            if now - since >= c.land_timeout_s:
+                self.commanded_fly = False
+                self._event('land_timeout', now)
+
+    def _handshake_command(self, now: float) -> AtCommand | None:
+        if self.session_started_at is None or not self._configs:
+            return None  # no navdata yet in this session: no ACK feedback to wait for
+        step = self._configs[0]
+        if step.phase == 'wait_ack' and now - step.sent_at > self.config.config_ack_timeout_s:
+            step.phase = 'send'
+            self.counters.increment('link.config_retries')
+        if step.phase == 'send' and step.command is not None:
+            step.phase = 'wait_ack'
+            step.sent_at = now
+            return step.command
+        if step.phase == 'clear_ack':
+            return Ctrl(CTRL_MODE_ACK, 0)
+        return None
+
+    # ------------------------------------------------------------------ navdata
+    def on_navdata(self, data: bytes, source: tuple[str, int], now: float) -> NavdataPacket | None:
+        """A datagram received on the navdata socket from ``source`` = (ip, port).
+
+        Returns the packet when accepted (right source, decodes, in order), else None (counted).
+        """
+        c = self.config
+        if tuple(source[:2]) != (c.drone_ip, c.navdata_port):
+            self.counters.increment('link.foreign_navdata')
+            return None
+        try:
+            packet = decode_navdata(data)
+        except BridgeProtocolError as error:
+            self.counters.record(error)
+            return None
+        if self._navdata_seq is not None and packet.sequence <= self._navdata_seq:
+            if not self._seq_reset_allowed:
+                self.counters.increment('link.navdata_out_of_order')
+                return None
+            self._seq_reset_allowed = False
+            self._event('navdata_sequence_reset', now)
+        self._navdata_seq = packet.sequence
+        self.counters.increment('link.navdata_ok')
+        state = packet.state
+        if self.session_started_at is None:
+            self.session_started_at = now
+            self._event('session_started', now)
+            if self.commanded_fly is None:
+                # Adopt the drone's state: never land (or take off) a drone because we connected.
+                self.commanded_fly = state.fly
+                if state.fly:
+                    self.fly_since = now
+        self.last_navdata_at = now
+        self._rx_times.append(now)
+        while self._rx_times and now - self._rx_times[0] > 1.0:
+            self._rx_times.popleft()
+        if state.com_watchdog and not state.navdata_bootstrap:
+            if not self._comwdg_pending:
+                self.counters.increment('link.com_watchdog_seen')
+            self._comwdg_pending = True
+            self._seq_reset_allowed = True
+        if state.emergency and (self.drone_state is None or not self.drone_state.emergency):
+            self._event('drone_emergency', now)
+        self._advance_handshake(state)
+        self.drone_state = state
+        self.last_packet = packet
+        return packet
+
+    def _advance_handshake(self, state: DroneState) -> None:
+        if not self._configs:
+            if state.command_ack:  # a stale ACK (e.g. of an earlier session): clear it
+                self._configs.append(_ConfigStep(None, 'clear_ack'))
+            return
+        step = self._configs[0]
+        if step.phase == 'send' and state.command_ack:
+            # A stale ACK before our CONFIG went out would be mistaken for its ACK: clear it first.
+            self._configs.appendleft(_ConfigStep(None, 'clear_ack'))
+            return
+        if step.phase == 'wait_ack' and state.command_ack:
+            step.phase = 'clear_ack'
+        elif step.phase == 'clear_ack' and not state.command_ack:
+            self._configs.popleft()
+            if step.command is not None:
+                self.counters.increment('link.configs_acked')
+            if self._configs and state.command_ack:
+                self._configs[0].phase = 'clear_ack'
+
+    # ------------------------------------------------------------------ state
+    def _new_session(self, now: float | None) -> None:
+        self.encoder.reset()
+        self.session += 1
+        self.session_started_at = None
+        self.last_navdata_at = None
+        self.last_trigger_at = None  # a new session starts with a trigger at once
+        self._navdata_seq = None
+        self._seq_reset_allowed = False
+        self._comwdg_pending = False
+        self._rx_times.clear()
+        self._configs = collections.deque(_ConfigStep(Config(k, v)) for k, v in self.config.configs)
+
+    def _event(self, name: str, now: float) -> None:
+        self.events[name] += 1
+        self.last_event[name] = now
+
+    @property
+    def configured(self) -> bool:
+        """True once every CONFIG of this session has been acknowledged."""
+        return self.session_started_at is not None and not self._configs
+
+    def link_quality(self, now: float) -> float:
+        """Navdata packets received in the last second over the expected rate, in [0, 1]."""
+        recent = [t for t in self._rx_times if now - t <= 1.0]
+        return min(1.0, len(recent) / self.config.expected_navdata_hz)
+
+    def status(self, now: float) -> dict[str, object]:
+        """Snapshot for diagnostics: session, timers, counters and events."""
+        age = None if self.last_navdata_at is None else now - self.last_navdata_at
+        cmd_age = None if self.last_command_at is None else now - self.last_command_at
+        out: dict[str, object] = {
+            'session': self.session,
+            'connected': self.session_started_at is not None,
+            'configured': self.configured,
+            'link_quality': round(self.link_quality(now), 3),
+            'navdata_age_s': None if age is None else round(age, 3),
+            'command_age_s': None if cmd_age is None else round(cmd_age, 3),
+            'commanded_fly': self.commanded_fly,
+            'hover_timed_out': self.hover_timed_out,
+            'next_seq': self.encoder.next_seq,
+        }
+        out.update(self.counters.snapshot())
+        out.update({f'event.{k}': v for k, v in sorted(self.events.items())})
+        return out
+
+
+class ArdroneLink:
+    """Sockets and threads of one drone link around :class:`LinkCore`.
+
+    Args:
+        config: the link settings.
+        on_navdata: called with ``(packet, receive_time)`` for every accepted navdata packet
+            (receive thread).
+        on_video_frame: called with ``(frame, receive_time)`` for every decoded image (video
+            thread).
+        clock: steady clock [s] (``time.monotonic``); tests may pass their own.
+    """
+
+    def __init__(self, config: LinkConfig,
+                 on_navdata: Callable[[NavdataPacket, float], None] | None = None,
+                 on_video_frame: Callable[[DecodedFrame, float], None] | None = None,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self.config = config
+        self.clock = clock
+        self.counters = DecodeCounters()
+        self.core = LinkCore(config, self.counters)
+        self.on_navdata = on_navdata
+        self.on_video_frame = on_video_frame
+        self.lock = threading.Lock()
+        self._stop = threading.Event()
+        self._threads: list[threading.Thread] = []
+        self.at_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.nav_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            self.at_sock.bind((config.bind_address, 0))
+            self.nav_sock.bind((config.bind_address, 0))
+        except OSError:
+            self.close()
+            raise
+        self.video_connected = False
+        self.video_counters: dict[str, int] = {}
+        self.tick_nice = 0
+        self.tick_gaps: collections.deque[float] = collections.deque(maxlen=2000)
+
+    # ------------------------------------------------------------------ life cycle
+    def start(self) -> None:
+        """Start the tick, navdata and (if enabled) video threads.
+
+        The interpreter's thread switch interval is lowered to 1 ms so the tick thread gets the
+        GIL promptly after its sleep (the default 5 ms, times a few busy threads, shows in the
+        keep-alive gaps).
+        """
+        if sys.getswitchinterval() > 0.001:
+            sys.setswitchinterval(0.001)
+        targets = [self._tick_loop, self._navdata_loop]
+        if self.config.video:
+            targets.append(self._video_loop)
+        for target in targets:
+            thread = threading.Thread(target=target, name=f'ardrone-{target.__name__}',
+                                      daemon=True)
+            thread.start()
+            self._threads.append(thread)
+
+    def stop(self) -> None:
+        """Stop the threads and close the sockets (no further packet is sent)."""
+        self._stop.set()
+        for thread in self._threads:
+            thread.join(timeout=2.0)
+        self._threads.clear()
+        self.close()
+
+    def close(self) -> None:
+        for sock in (self.at_sock, self.nav_sock):
+            try:
+                sock.close()
+            except OSError:
+                pass
+
+    def local_addresses(self) -> dict[str, tuple[str, int]]:
+        """``getsockname()`` of the AT and navdata sockets."""
+        return {'at': self.at_sock.getsockname(), 'navdata': self.nav_sock.getsockname()}
+
+    # ------------------------------------------------------------------ commands (any thread)
+    def set_command(self, pcmd: Pcmd | None) -> None:
+        with self.lock:
+            self.core.set_command(pcmd, self.clock())
+
+    def takeoff(self) -> None:
+        with self.lock:
+            self.core.takeoff(self.clock())
+
+    def land(self) -> None:
+        with self.lock:
+            self.core.land(self.clock())
+
+    def reset(self) -> bool:
+        with self.lock:
+            return self.core.reset(self.clock())
+
+    def status(self) -> dict[str, object]:
+        with self.lock:
+            out = self.core.status(self.clock())
+        gaps = sorted(self.tick_gaps)
+        if gaps:
+            out['tick_gap_p99_ms'] = round(1000 * gaps[min(len(gaps) - 1,
+                                                           int(0.99 * len(gaps)))], 1)
+            out['tick_gap_max_ms'] = round(1000 * gaps[-1], 1)
+        out.update(self.video_counters)
+        out['video_connected'] = self.video_connected
+        out['tick_nice'] = self.tick_nice
+        return out
+
+    # ------------------------------------------------------------------ threads
+    def _tick_loop(self) -> None:
+        c = self.config
+        # The keep-alive is the safety-critical thread: ask the kernel to prefer it. Lowering
+        # the nice value needs privilege (root, CAP_SYS_NICE or `ulimit -e`); without it the
+        # thread keeps the default priority and the attempt is only reported.
+        if c.tick_nice < 0:
+            try:
+                os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), c.tick_nice)
+                self.tick_nice = c.tick_nice
+            except (AttributeError, OSError):
+                self.counters.increment('link.tick_priority_refused')
+        next_at = self.clock()
+        last_sent: float | None = None
+        while not self._stop.is_set():
+            now = self.clock()
+            with self.lock:
+                out = self.core.tick(now)
+            try:
+                if out.send_trigger:
+                    self.nav_sock.sendto(NAVDATA_TRIGGER, (c.drone_ip, c.navdata_port))
+                for datagram in out.datagrams:
+                    self.at_sock.sendto(datagram, (c.drone_ip, c.at_port))
+            except OSError:
+                self.counters.increment('link.send_errors')
+            if last_sent is not None:
+                self.tick_gaps.append(now - last_sent)
+            last_sent = now
+            # Absolute schedule on the steady clock: no drift; after a stall, resynchronise.
+            next_at += c.tick_s
+            delay = next_at - self.clock()
+            if delay < -c.tick_s:
+                next_at = self.clock() + c.tick_s
+                delay = c.tick_s
+            if delay > 0:
+                self._stop.wait(delay)
+
+    def _navdata_loop(self) -> None:
+        while not self._stop.is_set():
+            try:
+                ready, _, _ = select.select([self.nav_sock], [], [], 0.1)
+                if not ready:
+                    continue
+                data, source = self.nav_sock.recvfrom(65535)
+            except (OSError, ValueError):
+                if self._stop.is_set():
+                    return
+                self.counters.increment('link.receive_errors')
+                time.sleep(0.01)
+                continue
+            now = self.clock()
+            with self.lock:
+                packet = self.core.on_navdata(data, source, now)
+            if packet is not None and self.on_navdata is not None:
+                self.on_navdata(packet, now)
+
+    def _video_loop(self) -> None:
+        """Receive decoded frames from the video worker process and hand them to the callback.
+
+        Decoding H.264 holds this interpreter's GIL for milliseconds at a time; in a process of
+        its own it cannot delay the 30 ms keep-alive of the tick thread. The worker is a plain
+        ``python -c`` child (no fork of a process with DDS threads, no re-import of ``__main__``);
+        frames come back pickled on its stdout, length-prefixed; closing its stdin stops it.
+        """
+        import pickle
+        import subprocess
+        c = self.config
+        code = ('import sys; from ardrone_bridge.link import video_worker_main; '
+                'video_worker_main(sys.argv[1:])')
+        try:
+            worker = subprocess.Popen(
+                [sys.executable, '-c', code, c.drone_ip, str(c.video_port), c.bind_address,
+                 repr(float(c.video_reconnect_s))],
+                stdin=subprocess.PIPE, stdout=subprocess.PIPE, bufsize=0)
+        except OSError:
+            self.counters.increment('link.video_worker_failed')
+            return
+        assert worker.stdout is not None and worker.stdin is not None
+        reader = worker.stdout
+        try:
+            while not self._stop.is_set():
+                ready, _, _ = select.select([reader], [], [], 0.2)
+                if not ready:
+                    if worker.poll() is not None:
+                        self.counters.increment('link.video_worker_died')
+                        return
+                    continue
+                head = _read_exactly(reader, 4)
+                if head is None:
+                    return
+                body = _read_exactly(reader, int.from_bytes(head, 'little'))
+                if body is None:
+                    return
+                kind, payload = pickle.loads(body)  # our own child: trusted
+                if kind == 'frame':
+                    frame, = payload
+                    if self.on_video_frame is not None:
+                        self.on_video_frame(frame, self.clock())
+                elif kind == 'status':
+                    counters, connected = payload
+                    self.video_counters = counters
+                    self.video_connected = connected
+        finally:
+            self.video_connected = False
+            try:
+                worker.stdin.close()
+            except OSError:
+                pass
+            try:
+                worker.wait(timeout=1.0)
+            except subprocess.TimeoutExpired:
+                worker.kill()
+                worker.wait(timeout=1.0)
+            reader.close()
+
+
+def _read_exactly(stream, size: int) -> bytes | None:
+    chunks = []
+    while size > 0:
+        chunk = stream.read(size)
+        if not chunk:
+            return None
+        chunks.append(chunk)
+        size -= len(chunk)
+    return b''.join(chunks)
+
+
+class _StdioChannel:
+    """The worker's side: pickled, length-prefixed messages on stdout; stdin EOF = stop."""
+
+    def __init__(self) -> None:
+        import pickle
+        self._pickle = pickle
+        self._out = os.fdopen(1, 'wb', buffering=0, closefd=False)
+
+    def send(self, message) -> None:
+        data = self._pickle.dumps(message, protocol=self._pickle.HIGHEST_PROTOCOL)
+        self._out.write(len(data).to_bytes(4, 'little') + data)
+
+    def poll(self) -> bool:
+        ready, _, _ = select.select([0], [], [], 0)
+        return bool(ready)
+
+    def recv(self):
+        data = os.read(0, 4096)
+        return ('stop', None) if not data else ('noop', None)
+
+
+def video_worker_main(argv: list[str]) -> None:
+    """Entry of the video worker process: ``drone_ip video_port bind_address reconnect_s``."""
+    drone_ip, port, bind_address, reconnect_s = argv
+    try:
+        video_worker(_StdioChannel(), drone_ip, int(port), bind_address, float(reconnect_s))
+    except (BrokenPipeError, KeyboardInterrupt):
+        pass
+
+
+def video_worker(conn, drone_ip: str, video_port: int, bind_address: str,
+                 reconnect_s: float) -> None:
+    """The video client, in a process of its own: TCP to ``(drone_ip, video_port)`` only, PaVE
+    parsing and H.264 decoding; sends ``('frame', (DecodedFrame,))`` and, every second,
+    ``('status', (counters, connected))`` on ``conn``. Stops on ``('stop', _)``, a closed pipe or
+    the death of its parent."""
+    parent_pid = os.getppid()
+    decoder = ArdroneVideoDecoder()
+    connected = False
+    last_status = 0.0
+
+    def report(force: bool = False) -> bool:
+        nonlocal last_status
+        now = time.monotonic()
+        if force or now - last_status >= 1.0:
+            last_status = now
+            try:
+                conn.send(('status', (decoder.counters.snapshot(), connected)))
+            except (OSError, ValueError):
+                return False
+        return True
+
+    def should_stop() -> bool:
+        if os.getppid() != parent_pid:
+            return True
+        try:
+            return conn.poll() and conn.recv()[0] == 'stop'
+        except (EOFError, OSError):
+            return True
+
+    while not should_stop():
+        sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        try:
+            sock.bind((bind_address, 0))
+            sock.settimeout(1.0)
+            sock.connect((drone_ip, video_port))
+            if tuple(sock.getpeername()[:2]) != (drone_ip, video_port):
+                decoder.counters.increment('link.foreign_video')
+                raise OSError('unexpected video peer')
+            connected = True
+            decoder.counters.increment('link.video_connections')
+            decoder.reset()
+            report(force=True)
+            sock.settimeout(0.2)
+            while not should_stop():
+                try:
+                    chunk = sock.recv(65536)
+                except socket.timeout:
+                    if not report():
+                        return
+                    continue
+                if not chunk:
+                    break  # the drone closed the stream
+                for frame in decoder.feed(chunk):
+                    conn.send(('frame', (frame,)))
+                if not report():
+                    return
+        except (OSError, ValueError):
+            pass
+        finally:
+            connected = False
+            sock.close()
+        if not report(force=True):
+            return
+        deadline = time.monotonic() + reconnect_s
+        while time.monotonic() < deadline:
+            if should_stop():
+                return
+            time.sleep(0.05)

@@ -1,0 +1,84 @@
+"""`collab-uav emulate`, `collab-uav fly` and the over-the-wire mission graph: arguments and specs
+(nothing is started here)."""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import pytest
+
+from collab_uav_sim.tools import emulate, fly
+from collab_uav_sim.tools.over_wire import over_wire_specs
+
+
+def params(spec) -> dict[str, str]:
+    args = spec.ros_args
+    return dict(args[i + 1].split(':=', 1) for i, a in enumerate(args) if a == '-p')
+
+
+@pytest.mark.parametrize('argv, message', [
+    (['--front-ip', '192.168.1.1', '--rear-ip', '192.168.1.2'], 'allow-non-loopback'),
+    (['--front-ip', '127.0.0.2', '--rear-ip', '127.0.0.2'], 'distinct addresses'),
+    (['--front-ip', 'drone', '--rear-ip', '127.0.0.2'], 'not an IPv4 address'),
+    (['--front-ip', '127.0.0.2'], 'required'),
+])
+def test_fly_refuses_unsafe_or_incomplete_addresses(argv, message, capsys):
+    assert fly.run(argv) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_fly_graph_has_two_bridges_on_different_ultrasound_frequencies(tmp_path):
+    args = fly.build_parser().parse_args(['--front-ip', '10.0.0.11', '--rear-ip', '10.0.0.12',
+                                          '--allow-non-loopback', '--relative-state', 'camera'])
+    specs = {s.name: s for s in fly.flight_specs(args, tmp_path)}
+    assert set(specs) == {'front_bridge', 'rear_bridge', 'front_autopilot', 'rear_controller'}
+    front, rear = params(specs['front_bridge']), params(specs['rear_bridge'])
+    assert (front['drone_ip'], rear['drone_ip']) == ('10.0.0.11', '10.0.0.12')
+    assert (front['ultrasound_freq'], rear['ultrasound_freq']) == ('8', '7')
+    assert front['allow_non_loopback'] == rear['allow_non_loopback'] == 'true'
+    assert (front['video'], rear['video']) == ('false', 'true')
+    assert 'run_dir' not in front, 'real flights use the machine-wide locks'
+    assert params(specs['rear_controller'])['state_source'] == 'camera'
+
+
+def test_loopback_flight_does_not_opt_in_to_other_networks(tmp_path):
+    args = fly.build_parser().parse_args(['--front-ip', '127.0.0.2', '--rear-ip', '127.0.0.3'])
+    for spec in fly.flight_specs(args, tmp_path)[:2]:
+        assert 'allow_non_loopback' not in params(spec)
+
+
+@pytest.mark.parametrize('argv, message', [
+    (['--ip', '192.168.1.1'], 'not a loopback address'),
+    (['--ip', '127.0.0.2', '--ip', '127.0.0.2'], 'distinct'),
+    (['--ip', '127.0.0.2', '--ip', '127.0.0.3', '--ip', '127.0.0.4'], 'at most two'),
+    (['--ip', '127.0.0.2', '--vehicles', 'front,rear'], 'one name per'),
+    ([], 'required'),
+])
+def test_emulate_refuses_bad_addresses(argv, message, capsys):
+    assert emulate.run(argv) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_emulator_spec_maps_addresses_to_vehicles_and_faults():
+    args = emulate.build_parser().parse_args(['--ip', '127.0.0.2', '--ip', '127.0.0.3',
+                                              '--navdata-loss', '0.1', '--fault-seed', '4'])
+    p = params(emulate.emulator_spec(['127.0.0.2', '127.0.0.3'], ['front', 'rear'], args))
+    assert p['drone_ips'] == "['127.0.0.2','127.0.0.3']"
+    assert p['vehicles'] == "['front','rear']"
+    assert p['navdata_loss'] == '0.1' and p['fault_seed'] == '4'
+
+
+def test_over_wire_replaces_the_simulator_by_the_emulator_and_two_bridges(tmp_path):
+    from collab_uav_sim.scenario import load_scenario
+    scenario = load_scenario('step_x')
+    args = argparse.Namespace(record_images=False, realtime=False)
+    specs = over_wire_specs(scenario, Path(tmp_path), args, 10.0, 1)
+    names = [s.name for s in specs]
+    assert 'simulator' not in names
+    assert names[:4] == ['recorder', 'emulator', 'front_bridge', 'rear_bridge']
+    emulator = params(specs[1])
+    assert emulator['clock'] == 'sim' and emulator['drone_ips'] == "['127.0.0.2','127.0.0.3']"
+    assert emulator['wait_for_controllers'] == "['front','rear']"
+    for spec in specs[2:4]:
+        p = params(spec)
+        assert p['use_sim_time'] == 'true' and 'allow_non_loopback' not in p
