@@ -24,6 +24,8 @@ SUBCOMMANDS: dict[str, tuple[str, str, str]] = {
                 'emulated AR.Drone 2.0s on loopback addresses, backed by the simulator'),
     'fly': ('collab_uav_sim.tools.fly', 'run',
             'the flight graph with two ardrone_bridge processes (real or emulated drones)'),
+    'graph': ('collab_uav_sim.tools.graph_picture', 'run',
+              'draw the live node graph (nodes and topics) as a PNG'),
     'record': ('collab_uav_sim.tools.recorder', 'run', 'record topics into a rosbag2 MCAP bag'),
     'demo': ('collab_uav_sim.demo', 'run', 'what `make demo` runs'),
 }

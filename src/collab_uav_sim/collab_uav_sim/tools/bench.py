@@ -228,16 +228,18 @@ def main(argv: list[str] | None = None) -> int:
     put('image_latency_p99_ms', ipc_shm['image_msg_latency_p99_ms'], 'ms', 'same')
     put('image_latency_p99_default_profile_ms', ipc_default['image_msg_latency_p99_ms'], 'ms',
         'Fast DDS defaults (512 KiB SHM segment)')
-    try:
-        from collab_uav_sim.tools import bench_latency  # camera frame → rear command
-        lat = bench_latency.run()
-        put('frame_to_command_median_ms', lat['frame_to_command_median_ms'], 'ms',
-            'collab_uav_estimation.bench_latency, separate processes')
-        put('frame_to_command_p99_ms', lat['frame_to_command_p99_ms'], 'ms', 'same')
-        if 'dropped_frames' in lat:
-            put('frame_to_command_dropped_frames', lat['dropped_frames'], 'frames', 'at 30 fps')
-    except ImportError:
-        notes['frame_to_command'] = 'not measured: collab_uav_estimation.bench_latency missing'
+    from collab_uav_sim.tools import bench_latency  # camera frame → rear command
+    medians, p99s, dropped = [], [], []
+    for r in range(repeats):
+        lat = bench_latency.run(domain_id=80 + r)
+        medians.append(lat['cmd_vel']['median_ms'])
+        p99s.append(lat['cmd_vel']['p99_ms'])
+        dropped.append(lat['dropped_frames'])
+    put('frame_to_command_median_ms', statistics.median(medians), 'ms',
+        'frame published → rear cmd_vel, camera node + relative estimator (trigger: fix) + '
+        'rear controller as separate processes, 640x360 at 30 fps, 300 frames')
+    put('frame_to_command_p99_ms', statistics.median(p99s), 'ms', 'same, p99')
+    put('frame_to_command_dropped_frames', max(dropped), 'frames', 'worst run, of 300 at 30 fps')
     print('lockstep mission through the process graph ...', flush=True)
     for name, (value, unit) in bench_mission(repeats=repeats).items():
         put(name, value, unit, 'collab-uav mission --scenario step_x (30 s), from the first '
