@@ -110,8 +110,8 @@ def test_relative_position_rms_error_below_5cm_at_2_5m(runs):
 
 @pytest.mark.xfail(strict=True, reason=(
     'not met yet: with the default tuning (config/estimation.yaml) the observer is pessimistic '
-    'in simulation, mean NEES 0.48 for 2 dof (RMS error 0.5 cm); tuning the flow and bias noise '
-    'to the simulator gives mean NEES 1.2-3 but only 37-73 % of steps inside the band, because '
+    'in simulation, mean NEES 0.49 for 2 dof (RMS error 0.5 cm); tuning the flow and bias noise '
+    'to the simulator gives mean NEES 1.2-3 but only 37-73 % (48 % at input 0.03 m/s, bias walk 0.02) of steps inside the band, because '
     'the error is dominated by the leader\'s accelerations that a random-walk bias models '
     'poorly. See the issue 4 note.'))
 def test_filter_is_consistent_over_seeds(runs):
