@@ -30,13 +30,42 @@ def discovery_warning(environ: dict[str, str] | None = None) -> str | None:
             'ROS_DOMAIN_ID unless you mean to fly across machines.')
 
 
+def security_error(environ: dict[str, str] | None = None) -> str | None:
+    """Why the DDS security settings must stop a node, or None.
+
+    With ``ROS_SECURITY_ENABLE=true`` and the default ``Permissive`` strategy, a missing or broken
+    keystore silently runs unsecured; we only allow ``Enforce``, which fails closed (and fails
+    with today's PyPI wheels, built without DDS security: node creation raises).
+    """
+    env = os.environ if environ is None else environ
+    if env.get('ROS_SECURITY_ENABLE', '').lower() != 'true':
+        return None
+    if env.get('ROS_SECURITY_STRATEGY', '') != 'Enforce':
+        return ('ROS_SECURITY_ENABLE=true without ROS_SECURITY_STRATEGY=Enforce: a Permissive '
+                'node runs unsecured when its keystore is missing; set '
+                'ROS_SECURITY_STRATEGY=Enforce (or unset ROS_SECURITY_ENABLE)')
+    return None
+
+
 def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     """Create the node with ``factory`` and spin it until Ctrl-C or shutdown.
 
     Returns the process exit status: 0 on a clean stop, 2 on a configuration error (the message,
     naming the file and key, goes to stderr), and unexpected exceptions propagate (non-zero status).
     """
-    rclpy.init(args=args)
+    refused = security_error()
+    if refused:
+        print(f'[FATAL] {refused}', file=sys.stderr, flush=True)
+        return 2
+    try:
+        rclpy.init(args=args)
+    except RuntimeError as err:  # rclpy's RCLError; with Enforce and no security: fail closed
+        if os.environ.get('ROS_SECURITY_ENABLE', '').lower() == 'true':
+            print('[FATAL] DDS security is enabled (ROS_SECURITY_STRATEGY=Enforce) but cannot '
+                  f'be initialised (the PyPI ROS 2 wheels are built without it): {err}',
+                  file=sys.stderr, flush=True)
+            return 3
+        raise
     node = None
     try:
         try:
@@ -44,6 +73,12 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
         except ConfigError as err:
             print(f'[FATAL] configuration error: {err}', file=sys.stderr, flush=True)
             return 2
+        except RuntimeError as err:  # e.g. security enabled but unavailable: fail closed, clearly
+            if os.environ.get('ROS_SECURITY_ENABLE', '').lower() == 'true':
+                print(f'[FATAL] DDS security is enabled (Enforce) but the node cannot be '
+                      f'created securely: {err}', file=sys.stderr, flush=True)
+                return 3
+            raise
         warning = discovery_warning()
         if warning:
             node.get_logger().warning(warning)
