@@ -282,3 +282,21 @@ def test_safety_hold_freezes_the_front_reference_and_land_hovers(front):
     assert spin_until(ex, lambda: node.safety_action == 'none')
     h.pub('/mocap/front/pose', PoseStamped).publish(pose_msg(1.13, (0.0, 0.0, 1.0)))
     assert spin_until(ex, lambda: command_of(h.commands[-1])[0] > 0)
+
+
+def test_incompatible_qos_is_an_error_in_diagnostics_at_once(front):
+    """Reliability case 16: a best-effort publisher cannot reach the reliable reference input;
+    without an event handler that is silent, here it is an ERROR at once."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    node, h, ex, steady = front
+    errors = []
+    h.node.create_subscription(
+        DiagnosticArray, '/diagnostics',
+        lambda m: errors.extend(s for s in m.status if s.level == b'\x02'), 10)
+    h.node.create_publisher(PoseStamped, '/front/reference',
+                            QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+    # published from the event callback itself, not at the next 1 s diagnostics period
+    assert spin_until(ex, lambda: bool(errors), timeout_s=5.0)
+    assert 'incompatible QoS on reference' in errors[0].message
+    assert node.qos_incompatible == {'reference': 1}

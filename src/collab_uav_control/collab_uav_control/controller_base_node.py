@@ -9,6 +9,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import TwistStamped
 from std_msgs.msg import String
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.time import Time
 
@@ -66,9 +67,24 @@ class ControllerNode(Node):
         self._was_hovering_for: tuple[str, ...] = ()
         # The safety supervisor's coordinated action for the formation (none, hold, land_both).
         self.safety_action = 'none'
-        self.create_subscription(String, '/safety/action', self._on_safety_action, qos.LATCHED)
+        self.qos_incompatible: dict[str, int] = {}
+        self.subscribe(String, '/safety/action', self._on_safety_action, qos.LATCHED)
         self.create_timer(control_period_s, self._watchdog, clock=self._steady)
         self.create_timer(diagnostics_period_s, self.publish_diagnostics, clock=self._steady)
+
+    def subscribe(self, msg_type, topic: str, callback, qos_profile):
+        """create_subscription with an incompatible-QoS handler: a publisher whose QoS cannot
+        reach us (e.g. best effort to our reliable command input) is silent without one; here it
+        is an ERROR in /diagnostics at once (reliability case 16)."""
+        def incompatible(event, topic=topic) -> None:
+            self.qos_incompatible[topic] = self.qos_incompatible.get(topic, 0) + 1
+            self.get_logger().error(f'incompatible QoS on {topic}: a publisher cannot reach this '
+                                    f'subscription (policy {event.last_policy_kind})',
+                                    throttle_duration_sec=5.0)
+            self.publish_diagnostics()
+        return self.create_subscription(
+            msg_type, topic, callback, qos_profile,
+            event_callbacks=SubscriptionEventCallbacks(incompatible_qos=incompatible))
 
     def _on_safety_action(self, msg: String) -> None:
         action = msg.data.strip()
@@ -146,6 +162,8 @@ class ControllerNode(Node):
         }
         for name, count in self.guard.rejected.items():
             values[f'rejected_{name}'] = count
+        for topic, count in self.qos_incompatible.items():
+            values[f'qos_incompatible {topic}'] = count
         for name in self.guard.rejected:
             age = self.guard.age_s(name)
             values[f'age_{name}_s'] = 'never' if age is None else f'{age:.3f}'
@@ -155,6 +173,10 @@ class ControllerNode(Node):
         reasons = self.hover_reasons()
         level = conversions.WARN if reasons else conversions.OK
         message = 'hover: ' + ', '.join(reasons) if reasons else 'controlling'
+        if self.qos_incompatible:
+            level = conversions.ERROR
+            message = ('incompatible QoS on ' + ', '.join(sorted(self.qos_incompatible)) + '; '
+                       + message)
         name = f'{self.get_fully_qualified_name()}: control'
         self.diag_pub.publish(conversions.diagnostic_array(
             self.get_clock().now().to_msg(), [(name, level, message, self.diagnostic_values())]))

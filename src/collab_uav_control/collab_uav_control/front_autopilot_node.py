@@ -64,11 +64,11 @@ class FrontAutopilotNode(ControllerNode):
         self._hold_reference: np.ndarray | None = None
         self.rejected_references = 0
         self._differentiator = PoseDifferentiator(self.config.mocap_velocity_tau_s)
-        self.create_subscription(PoseStamped, 'reference', self._on_reference, qos.COMMAND)
+        self.subscribe(PoseStamped, 'reference', self._on_reference, qos.COMMAND)
         if self.config.state_source == 'odom':
-            self.create_subscription(Odometry, 'odom', self._on_odom, qos.STATE)
+            self.subscribe(Odometry, 'odom', self._on_odom, qos.STATE)
         else:
-            self.create_subscription(PoseStamped, self.config.mocap_topic, self._on_mocap,
+            self.subscribe(PoseStamped, self.config.mocap_topic, self._on_mocap,
                                      qos.SENSOR_IN)
         self.get_logger().info(
             f'front autopilot: state from {self.config.state_source}, gains x={gains.x.round(4)} '

@@ -82,26 +82,26 @@ class RearControllerNode(ControllerNode):
                                    tuple(self.config.reference_filter_tau_s))
         self.references = ReferenceSchedule(np.array(self.config.relative_reference_m))
         self.rejected_references = 0
-        self.create_subscription(PoseStamped, 'relative_reference', self._on_reference,
+        self.subscribe(PoseStamped, 'relative_reference', self._on_reference,
                                  qos.COMMAND)
         if self.config.state_source == 'camera':
             self._velocities: dict[int, np.ndarray] = {}
             self._imus: dict[int, tuple[np.ndarray, np.ndarray]] = {}
             self._poses: dict[int, tuple[np.ndarray, object]] = {}
             self._imu: tuple[np.ndarray, np.ndarray] | None = None
-            self.create_subscription(PoseWithCovarianceStamped, 'relative_pose',
+            self.subscribe(PoseWithCovarianceStamped, 'relative_pose',
                                      self._on_relative_pose, qos.STATE)
-            self.create_subscription(TwistWithCovarianceStamped, 'relative_velocity',
+            self.subscribe(TwistWithCovarianceStamped, 'relative_velocity',
                                      self._on_relative_velocity, qos.STATE)
-            self.create_subscription(Imu, 'imu', self._on_imu, qos.SENSOR_IN)
+            self.subscribe(Imu, 'imu', self._on_imu, qos.SENSOR_IN)
         else:
             self._front = PoseDifferentiator(self.config.mocap_velocity_tau_s)
             self._rear = PoseDifferentiator(self.config.mocap_velocity_tau_s)
             self._front_sample: tuple[float, np.ndarray, np.ndarray] | None = None
             self._rear_sample: tuple[float, np.ndarray, np.ndarray] | None = None
-            self.create_subscription(PoseStamped, self.config.front_mocap_topic,
+            self.subscribe(PoseStamped, self.config.front_mocap_topic,
                                      lambda m: self._on_mocap(m, 'front'), qos.SENSOR_IN)
-            self.create_subscription(PoseStamped, self.config.rear_mocap_topic,
+            self.subscribe(PoseStamped, self.config.rear_mocap_topic,
                                      lambda m: self._on_mocap(m, 'rear'), qos.SENSOR_IN)
         self.get_logger().info(
             f'rear controller: relative state from {self.config.state_source}, gains '
