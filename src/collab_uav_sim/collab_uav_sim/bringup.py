@@ -114,6 +114,19 @@ class Graph:
                                  f'last lines of {self.log_dir / (spec.name + ".log")}:\n'
                                  + self.tail(spec.name))
 
+    def kill(self, name: str) -> None:
+        """SIGKILL one process (fault injection: a crashed node); the graph goes on without it."""
+        for spec in self.specs:
+            if spec.name == name:
+                spec.required = False
+        proc = self.procs.get(name)
+        if proc is None:
+            raise GraphError(f'no process {name!r} in this graph')
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+
     def tail(self, name: str, lines: int = 15) -> str:
         path = self.log_dir / f'{name}.log'
         try:

@@ -23,7 +23,7 @@ Schema (all keys but ``description`` and ``references`` have defaults)::
     relative_references:                            # optional timed changes of the relative one
       - {t_s: 0.0, position_m: [3.5, 0.0, 0.0]}
     sim: {}                                         # overrides of config/sim.yaml keys
-    faults: []                                      # fault injections (see docs)
+    faults: []                                      # fault injections (collab_uav_sim.faults)
 """
 from __future__ import annotations
 
@@ -195,6 +195,12 @@ def load_scenario(name_or_file: str) -> Scenario:
     faults = data.get('faults', [])
     if not isinstance(faults, list) or any(not isinstance(f, dict) for f in faults):
         raise ConfigError('expected a list of mappings', source=source, key='faults')
+    # Validate the fault schedule now (collab_uav_sim.faults), before any process starts.
+    from collab_uav_sim.faults import parse_faults
+    uavs = data.get('sim', {}).get('uavs')
+    vehicles = (tuple(u['name'] for u in uavs if isinstance(u, dict) and 'name' in u)
+                if isinstance(uavs, list) else ('front', 'rear'))
+    parse_faults(faults, source, vehicles or ('front', 'rear'))
     if 'references' not in data:
         raise ConfigError('missing', source=source, key='references')
     return Scenario(

@@ -10,6 +10,12 @@ one does not within ``command_timeout_s`` (wall clock), it holds that vehicle's 
 and reports it. A period's outputs are re-sent every ``resend_period_s`` while waiting, so a lost
 message during discovery cannot stall the run. Real-time mode steps on the wall clock with the
 latest commands. A run is a pure function of the scenario and the seed.
+
+Faults: the scenario's ``faults:`` (collab_uav_sim.faults) are applied at exact sim times: camera
+frames dropped or rendered with the target displaced, sensor samples dropped or corrupted before
+publication, a vehicle's commands replaced as its link would (last command for the bridge
+watchdog's 0.25 s, then hover). Active faults are listed in ``/diagnostics`` (value
+``active_faults``, level WARN), published at once when the set changes.
 """
 from __future__ import annotations
 
@@ -32,6 +38,7 @@ from collab_uav_common.ros import conversions, qos
 from collab_uav_common.ros.entry import run_node
 from collab_uav_common.ros.parameters import declare_config
 from collab_uav_sim import sim_messages as sm
+from collab_uav_sim.faults import FaultSchedule
 from collab_uav_sim.scenario import Scenario, load_scenario
 from collab_uav_sim.sim_setup import build_simulation
 
@@ -97,6 +104,10 @@ class SimulatorNode(Node):
         seed = c.seed if c.seed >= 0 else (self.scenario.seed if self.scenario else 0)
         self.sim, self.sim_config = build_simulation(self.scenario, c.sim_config_file, seed)
         self.names = list(self.sim.names)
+        # The scenario's fault injections (collab_uav_sim.faults), applied at exact sim times.
+        self.faults = (FaultSchedule.from_scenario(self.scenario, self.names, seed)
+                       if self.scenario is not None else FaultSchedule(()))
+        self._active_faults: tuple[str, ...] = ()
         for name in c.lockstep_vehicles:
             if name not in self.names:
                 raise ConfigError(f'{name!r} is not a simulated vehicle ({", ".join(self.names)})',
@@ -280,12 +291,25 @@ class SimulatorNode(Node):
         self._accepting = False
         for name, command in commands.items():
             self.commands[name] = np.asarray(command, dtype=float)
+        # What reaches each vehicle over its link (a command_loss fault drops commands).
+        applied = ({n: self.faults.command(n, self.sim.time, c) for n, c in self.commands.items()}
+                   if self.faults else self.commands)
         self._prev_truth = self._truth
-        result = self.sim.step(self.commands)
+        result = self.sim.step(applied)
         self._truth = result.truth
         self.step_count += 1
+        if self.faults:
+            active = tuple(f.label() for f in self.faults.active(self.sim.time))
+            if active != self._active_faults:
+                started = sorted(set(active) - set(self._active_faults))
+                ended = sorted(set(self._active_faults) - set(active))
+                self._active_faults = active
+                self.get_logger().info(f't={self.sim.time:.3f} s: fault start {started}, '
+                                       f'end {ended}')
+                self._publish_diagnostics()
         if self.config.publish_sensors:
-            self._publish_samples(result.samples)
+            samples = self.faults.apply(result.samples) if self.faults else result.samples
+            self._publish_samples(samples)
         if self.camera is not None:
             self._publish_camera_frames()
         self._publish_period()
@@ -325,6 +349,15 @@ class SimulatorNode(Node):
                 quaternion_from_rpy(0.0, 0.0, float(truth.relative_yaw))))
         if self.step_count == 0 and not resend and self.config.publish_sensors:
             self._publish_initial_imu()
+        if self.step_count == 0 and self.camera is not None:
+            # The frame exposed at t = 0 with period 0 (like the initial IMU sample), so the
+            # camera-mode rear controller can act on the first period instead of waiting out
+            # startup_timeout_s; re-sent with the period while the vision pipeline joins.
+            if not resend:
+                self._publish_camera_frames()
+            elif self._initial_frame is not None:
+                self.info_pub.publish(self._initial_frame[1])
+                self.image_pub.publish(self._initial_frame[0])
         if resend or self.step_count == 0:
             for sample in self._last_mocap.values():
                 self._publish_mocap(sample)
@@ -422,6 +455,8 @@ class SimulatorNode(Node):
         self.next_frame_t = 0.0
         self.frame_queue: list[tuple[float, Image, CameraInfo]] = []
         self.frames_rendered = 0
+        self.frames_dropped = 0
+        self._initial_frame: tuple[Image, CameraInfo] | None = None
 
     def _publish_camera_frames(self) -> None:
         from collab_uav_common.geometry import rotation_from_quaternion
@@ -431,6 +466,11 @@ class SimulatorNode(Node):
         frame_id = f'{self.config.camera_vehicle}/front_camera_optical'
         while self.next_frame_t <= t1 + 1e-9:
             t = self.next_frame_t
+            publish, offset = self.faults.camera_frame(t)
+            if not publish:  # camera_dropout: no frame for this exposure
+                self.frames_dropped += 1
+                self.next_frame_t = t + self.camera_period
+                continue
             a = 0.0 if t1 <= t0 else min(max((t - t0) / (t1 - t0), 0.0), 1.0)
 
             def lerp(x0, x1):
@@ -443,7 +483,8 @@ class SimulatorNode(Node):
             result = self.camera.render_from_poses(
                 lerp(self._prev_truth.uav_position[rear], self._truth.uav_position[rear]),
                 rot(rear),
-                lerp(self._prev_truth.uav_position[front], self._truth.uav_position[front]),
+                lerp(self._prev_truth.uav_position[front], self._truth.uav_position[front])
+                + offset,  # camera_outlier: the markers are seen where they are not
                 rot(front), rng=self.camera_rng)
             self.frames_rendered += 1
             image = sm.image_msg(t, frame_id, result.image)
@@ -453,6 +494,8 @@ class SimulatorNode(Node):
             self.next_frame_t = t + self.camera_period
         while self.frame_queue and self.frame_queue[0][0] <= t1 + 1e-9:
             _, image, info = self.frame_queue.pop(0)
+            if self.step_count == 0:
+                self._initial_frame = (image, info)
             self.info_pub.publish(info)
             self.image_pub.publish(image)
 
@@ -469,12 +512,18 @@ class SimulatorNode(Node):
             values[f'command_timeouts_{name}'] = count
         if self.camera is not None:
             values['frames_rendered'] = self.frames_rendered
+            values['frames_dropped'] = self.frames_dropped
+        if self.faults:
+            values['active_faults'] = ' '.join(self._active_faults) or 'none'
+            values['faults_scheduled'] = len(self.faults.faults)
         timeouts = sum(self.command_timeouts.values())
-        level = conversions.WARN if timeouts else conversions.OK
+        level = (conversions.WARN if timeouts or self._active_faults else conversions.OK)
         message = 'scenario complete' if self.done else ('running' if self._started else
                                                          'waiting for controllers')
         if timeouts:
             message += f'; {timeouts} command timeouts (held last command)'
+        if self._active_faults:
+            message += f'; injected faults: {", ".join(self._active_faults)}'
         self.diag_pub.publish(conversions.diagnostic_array(
             conversions.seconds_to_stamp(self.sim.time),
             [('simulator', level, message, values)]))

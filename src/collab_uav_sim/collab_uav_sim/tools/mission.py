@@ -49,6 +49,9 @@ def build_parser() -> argparse.ArgumentParser:
                         'the emulated front drone (default 127.0.0.2)')
     parser.add_argument('--rear-ip', metavar='ADDR', help='--over-wire: loopback address of '
                         'the emulated rear drone (default 127.0.0.3)')
+    parser.add_argument('--safety', action='store_true',
+                        help='also run the formation safety supervisor (on by default for '
+                        'scenarios with faults)')
     parser.add_argument('--quiet', action='store_true', help='no progress line')
     parser.add_argument('--no-report', action='store_true',
                         help='do not compute the report (metrics.json, report.md, plots)')
@@ -193,6 +196,11 @@ def run(argv: list[str]) -> int:
             specs = over_wire_specs(scenario, out, args, duration, seed)
         else:
             specs = graph_specs(scenario, out, args, duration, seed)
+        if args.safety or scenario.faults:
+            from collab_uav_sim.tools.safety_specs import safety_specs
+            specs += safety_specs(scenario, over_wire=bool(args.over_wire))
+        from collab_uav_sim.faults import kills
+        pending_kills = kills(scenario)
     except (GraphError, ConfigError) as err:
         print(f'collab-uav mission: error: {err}', file=sys.stderr)
         return 2
@@ -208,6 +216,11 @@ def run(argv: list[str]) -> int:
         graph.start()
         while not progress.done():
             progress.spin(0.1)
+            while pending_kills and progress.sim_time >= pending_kills[0][0]:
+                t_kill, victim = pending_kills.pop(0)
+                print(f'\nfault: kill -9 {victim} at t={progress.sim_time:.2f} s '
+                      f'(scheduled {t_kill:.2f} s)', file=sys.stderr)
+                graph.kill(victim)
             graph.check()
         progress.show(end='\n')
         flight_wall = (time.monotonic() - progress.started_wall

@@ -1,0 +1,333 @@
+"""Fault injection in simulation: the scenario's ``faults:`` list as a pure, timed schedule.
+
+Every fault takes effect at an exact sim time ``t_s`` [s] and, where it lasts, over the half-open
+window ``[t_s, t_s + duration_s)``; a run with faults is still a pure function of the scenario and
+the seed (the only randomness, sonar interference, has its own seeded stream).
+
+Kinds (``vehicle`` is a simulated UAV name, e.g. ``front`` or ``rear``)::
+
+    - {kind: camera_dropout, t_s: 8.0, duration_s: 3.0}        # no camera frames published
+    - {kind: camera_outlier, t_s: 12.0, offset_m: [2, 0, 0]}   # one frame (or duration_s of
+                                                               #   frames) renders the target
+                                                               #   displaced by offset_m (map)
+    - {kind: sonar_glitch, vehicle: front, t_s: 5, duration_s: 2, amplitude_m: 1.0, rate_hz: 10}
+    - {kind: sonar_interference, vehicle: rear, t_s: 5, duration_s: 2, probability: 0.15}
+    - {kind: sonar_interference, same_frequency: true, t_s: 5, duration_s: 2}   # both UAVs
+    - {kind: flow_bias_step, vehicle: front, t_s: 6.0, bias_mps: [0.05, 0.0]}  # body x, y
+    - {kind: command_loss, vehicle: rear, t_s: 9.0, duration_s: 1.0}
+    - {kind: navdata_loss, vehicle: front, t_s: 9.0, duration_s: 0.5}
+    - {kind: kill_node, node: rear_controller, t_s: 20.0}    # done by the mission runner
+
+Faithfulness notes:
+
+* ``camera_outlier`` moves the *rendered* target (the camera really sees the markers where they are
+  not, as with a reflection or a mismatched blob), so the whole vision pipeline meets it.
+* ``sonar_glitch`` adds +amplitude, -amplitude, +amplitude, ... to the first sonar sample of each
+  ``1 / rate_hz`` slot of the window (spikes in bursts at ``rate_hz``), clamped to the sonar range.
+* ``sonar_interference`` applies the simulator's cross-talk model (sensors.py): with probability
+  ``probability`` per sample the echo of the partner's burst reads as a short range, uniform in
+  [min_range, true range].
+* ``flow_bias_step`` adds a constant bias [m/s] (body x, y) to the optical-flow velocity from t_s
+  on.
+* ``command_loss``: the link drops that vehicle's ``cmd_vel``. The drone keeps flying its last
+  command until the bridge's command watchdog (``COMMAND_WATCHDOG_S`` = 0.25 s, reliability case 1)
+  sends hover; from then on it hovers (the AR.Drone inner loop holds zero tilt and zero vertical
+  speed) until commands come through again. In lockstep the simulator still advances.
+* ``navdata_loss``: the vehicle's navdata sensors (imu, velocity, sonar_height, battery) are not
+  published; motion capture and video are other streams and keep coming.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Any, Iterable, Sequence
+
+import numpy as np
+
+from collab_uav_common.errors import ConfigError
+
+#: The bridge's command watchdog (reliability case 1): hover this long after the last command.
+COMMAND_WATCHDOG_S = 0.25
+
+NAVDATA_SENSORS = frozenset({'imu', 'velocity', 'sonar_height', 'battery'})
+
+# kind -> (required keys, optional keys with defaults)
+_SCHEMA: dict[str, tuple[tuple[str, ...], dict[str, Any]]] = {
+    'camera_dropout': (('t_s', 'duration_s'), {}),
+    'camera_outlier': (('t_s', 'offset_m'), {'duration_s': 0.0}),
+    'sonar_glitch': (('vehicle', 't_s', 'duration_s', 'amplitude_m'), {'rate_hz': 10.0}),
+    'sonar_interference': (('t_s', 'duration_s'), {'vehicle': None, 'same_frequency': False,
+                                                    'probability': 0.15}),
+    'flow_bias_step': (('vehicle', 't_s', 'bias_mps'), {}),
+    'command_loss': (('vehicle', 't_s', 'duration_s'), {}),
+    'navdata_loss': (('vehicle', 't_s', 'duration_s'), {}),
+    'kill_node': (('node', 't_s'), {}),
+}
+KINDS = tuple(_SCHEMA)
+
+
+@dataclass(frozen=True)
+class Fault:
+    """One validated fault.
+
+    Attributes: ``kind`` (one of :data:`KINDS`); ``t_s`` onset [s, sim time]; ``duration_s`` [s]
+    (0: instantaneous or, for ``flow_bias_step``, permanent); ``vehicles`` the UAVs it acts on;
+    ``offset_m`` target displacement [m, map]; ``amplitude_m`` sonar spike [m]; ``rate_hz`` spike
+    rate [Hz]; ``probability`` interference probability per sample; ``bias_mps`` optical-flow bias
+    step [m/s, body x and y]; ``node`` the process name for ``kill_node``.
+    """
+
+    kind: str
+    t_s: float
+    duration_s: float = 0.0
+    vehicles: tuple[str, ...] = ()
+    offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    amplitude_m: float = 0.0
+    rate_hz: float = 10.0
+    probability: float = 0.15
+    bias_mps: tuple[float, float] = (0.0, 0.0)
+    node: str = ''
+
+    @property
+    def end_s(self) -> float:
+        """End of the window [s] (exclusive)."""
+        return self.t_s + self.duration_s
+
+    def active(self, t: float) -> bool:
+        """True when the window ``[t_s, t_s + duration_s)`` covers sim time ``t`` [s]; a
+        ``flow_bias_step`` stays active from ``t_s`` on (a single-frame ``camera_outlier``, with
+        ``duration_s`` 0, is never listed: see :meth:`FaultSchedule.camera_frame`)."""
+        if self.kind == 'flow_bias_step':
+            return t >= self.t_s - 1e-9
+        return self.t_s - 1e-9 <= t < self.end_s - 1e-9
+
+    def label(self) -> str:
+        """Short text for diagnostics, e.g. ``sonar_glitch(front)@5.0s``."""
+        who = ','.join(self.vehicles) or self.node
+        return f'{self.kind}({who})@{self.t_s:g}s' if who else f'{self.kind}@{self.t_s:g}s'
+
+
+def _num(item: dict, key: str, source: str, where: str, low: float = -math.inf,
+         high: float = math.inf) -> float:
+    value = item[key]
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ConfigError(f'expected a finite number, got {value!r}', source=source,
+                          key=f'{where}.{key}')
+    if not low <= value <= high:
+        raise ConfigError(f'{value} is outside [{low}, {high}]', source=source,
+                          key=f'{where}.{key}')
+    return float(value)
+
+
+def _vec(item: dict, key: str, n: int, source: str, where: str) -> tuple[float, ...]:
+    value = item[key]
+    if (not isinstance(value, (list, tuple)) or len(value) != n or
+            any(isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v)
+                for v in value)):
+        raise ConfigError(f'expected a list of {n} finite numbers, got {value!r}', source=source,
+                          key=f'{where}.{key}')
+    return tuple(float(v) for v in value)
+
+
+def parse_faults(items: Any, source: str = '<scenario>',
+                 vehicles: Sequence[str] = ('front', 'rear')) -> tuple[Fault, ...]:
+    """Validate a scenario's ``faults:`` list.
+
+    ``items``: the YAML value (a list of mappings); ``source``: the file, for messages;
+    ``vehicles``: the simulated UAV names. Raises :class:`ConfigError` naming the file and the key
+    (``faults[i].field``) for an unknown kind, an unknown or missing field or a bad value.
+    """
+    if items is None:
+        return ()
+    if not isinstance(items, list):
+        raise ConfigError('expected a list of mappings', source=source, key='faults')
+    out = []
+    for i, item in enumerate(items):
+        where = f'faults[{i}]'
+        if not isinstance(item, dict):
+            raise ConfigError('expected a mapping', source=source, key=where)
+        kind = item.get('kind')
+        if kind not in _SCHEMA:
+            raise ConfigError(f'unknown fault kind {kind!r}; known: {", ".join(KINDS)}',
+                              source=source, key=f'{where}.kind')
+        required, optional = _SCHEMA[kind]
+        allowed = {'kind', *required, *optional}
+        for key in item:
+            if key not in allowed:
+                known = ', '.join(sorted(allowed))
+                raise ConfigError(f'unknown key for {kind} (allowed: {known})', source=source,
+                                  key=f'{where}.{key}')
+        for key in required:
+            if key not in item:
+                raise ConfigError(f'missing (required for {kind})', source=source,
+                                  key=f'{where}.{key}')
+        full = {**optional, **item}
+        t_s = _num(full, 't_s', source, where, 0.0, 24 * 3600.0)
+        kw: dict[str, Any] = {'kind': kind, 't_s': t_s}
+        if 'duration_s' in full:
+            low = 0.0 if kind in ('camera_outlier', 'kill_node') else 1e-6
+            kw['duration_s'] = _num(full, 'duration_s', source, where, low, 24 * 3600.0)
+        if full.get('vehicle') is not None:
+            v = full['vehicle']
+            if v not in vehicles:
+                raise ConfigError(f'{v!r} is not a simulated vehicle ({", ".join(vehicles)})',
+                                  source=source, key=f'{where}.vehicle')
+            kw['vehicles'] = (v,)
+        if kind == 'sonar_interference':
+            same = full['same_frequency']
+            if not isinstance(same, bool):
+                raise ConfigError('expected true or false', source=source,
+                                  key=f'{where}.same_frequency')
+            if same:
+                kw['vehicles'] = tuple(vehicles)
+            elif not kw.get('vehicles'):
+                raise ConfigError('give a vehicle, or same_frequency: true', source=source,
+                                  key=f'{where}.vehicle')
+            kw['probability'] = _num(full, 'probability', source, where, 0.0, 1.0)
+        if kind == 'camera_outlier':
+            kw['offset_m'] = _vec(full, 'offset_m', 3, source, where)
+        if kind == 'sonar_glitch':
+            kw['amplitude_m'] = _num(full, 'amplitude_m', source, where, 0.0, 10.0)
+            kw['rate_hz'] = _num(full, 'rate_hz', source, where, 0.01, 1000.0)
+        if kind == 'flow_bias_step':
+            kw['bias_mps'] = _vec(full, 'bias_mps', 2, source, where)
+        if kind == 'kill_node':
+            node = full['node']
+            if not isinstance(node, str) or not node:
+                raise ConfigError('expected a process name', source=source, key=f'{where}.node')
+            kw['node'] = node
+        out.append(Fault(**kw))
+    return tuple(out)
+
+
+def kills(scenario) -> list[tuple[float, str]]:
+    """``(t_s, process_name)`` of the scenario's ``kill_node`` faults, in time order.
+
+    For the mission runner: send SIGKILL to that process when sim time reaches ``t_s`` [s].
+    ``scenario``: a :class:`collab_uav_sim.scenario.Scenario` (its ``faults`` are parsed here).
+    """
+    faults = parse_faults(list(scenario.faults), scenario.source)
+    return sorted((f.t_s, f.node) for f in faults if f.kind == 'kill_node')
+
+
+@dataclass
+class FaultSchedule:
+    """The faults of a run, applied by the simulator node at exact sim times.
+
+    ``faults``: the parsed list; ``seed``: the run's seed (the interference stream).
+    """
+
+    faults: tuple[Fault, ...]
+    seed: int = 0
+    _rng: np.random.Generator = field(init=False, repr=False)
+    _glitch_slot: dict[int, int] = field(init=False, default_factory=dict)
+    _loss_command: dict[str, np.ndarray] = field(init=False, default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self._rng = np.random.default_rng([int(self.seed) & 0xFFFFFFFF, 0xFA17])
+
+    @classmethod
+    def from_scenario(cls, scenario, vehicles: Sequence[str], seed: int) -> FaultSchedule:
+        """Parse ``scenario.faults`` (raises ConfigError naming the scenario file and key)."""
+        return cls(parse_faults(list(scenario.faults), scenario.source, vehicles), seed)
+
+    def __bool__(self) -> bool:
+        return bool(self.faults)
+
+    def _of(self, kind: str) -> Iterable[tuple[int, Fault]]:
+        return ((i, f) for i, f in enumerate(self.faults) if f.kind == kind)
+
+    def active(self, t: float) -> list[Fault]:
+        """Faults acting at sim time ``t`` [s] (``kill_node`` is the runner's, never listed)."""
+        return [f for f in self.faults if f.kind != 'kill_node' and f.active(t)]
+
+    # --------------------------------------------------------------------------- camera
+    def camera_frame(self, t: float) -> tuple[bool, np.ndarray]:
+        """For a frame exposed at ``t`` [s]: (publish it?, target displacement [m, map]).
+
+        A ``camera_outlier`` with ``duration_s`` 0 displaces the first frame at or after t_s.
+        """
+        for _, f in self._of('camera_dropout'):
+            if f.active(t):
+                return False, np.zeros(3)
+        offset = np.zeros(3)
+        for i, f in self._of('camera_outlier'):
+            if f.duration_s > 0.0:
+                hit = f.active(t)
+            else:
+                hit = t >= f.t_s - 1e-9 and self._glitch_slot.get(i) is None
+                if hit:
+                    self._glitch_slot[i] = 0  # one frame only
+            if hit:
+                offset = offset + np.asarray(f.offset_m)
+        return True, offset
+
+    # --------------------------------------------------------------------------- commands
+    def command(self, vehicle: str, t: float, received: np.ndarray) -> np.ndarray:
+        """The command [-1, 1]^4 that reaches ``vehicle`` for the period starting at ``t`` [s].
+
+        ``received``: what its controller sent. During a ``command_loss`` the last command before
+        the loss is flown for :data:`COMMAND_WATCHDOG_S`, then hover (zeros).
+        """
+        for _, f in self._of('command_loss'):
+            if vehicle in f.vehicles and f.active(t):
+                held = self._loss_command.setdefault(vehicle, np.asarray(received, float).copy())
+                return held.copy() if t - f.t_s < COMMAND_WATCHDOG_S - 1e-9 else np.zeros(4)
+        self._loss_command[vehicle] = np.asarray(received, float).copy()
+        return np.asarray(received, float)
+
+    # --------------------------------------------------------------------------- sensors
+    def apply(self, samples: Sequence) -> list:
+        """Sensor samples (collab_uav_sim.sensors.SensorSample) after the faults: navdata losses
+        dropped, sonar spikes and interference, optical-flow bias steps. Samples are not
+        modified in place (new data dicts)."""
+        out = []
+        for s in samples:
+            s = self._apply_one(s)
+            if s is not None:
+                out.append(s)
+        return out
+
+    def _apply_one(self, s):
+        t, who = s.stamp, s.uav
+        if s.sensor in NAVDATA_SENSORS:
+            for _, f in self._of('navdata_loss'):
+                if who in f.vehicles and f.active(t):
+                    return None
+        if s.sensor == 'sonar_height':
+            data = dict(s.data)
+            changed = False
+            for i, f in self._of('sonar_glitch'):
+                if who in f.vehicles and f.active(t):
+                    slot = int(math.floor((t - f.t_s) * f.rate_hz + 1e-9))
+                    if self._glitch_slot.get(-1 - i) != slot:  # first sample of the slot
+                        self._glitch_slot[-1 - i] = slot
+                        sign = 1.0 if slot % 2 == 0 else -1.0
+                        data['range'] = data['range'] + sign * f.amplitude_m
+                        data['glitched'] = True
+                        changed = True
+            for _, f in self._of('sonar_interference'):
+                if who in f.vehicles and f.active(t):
+                    if self._rng.random() < f.probability:
+                        lo = float(data.get('min_range', 0.0))
+                        true_range = float(data.get('true_range', data['range']))
+                        data['range'] = float(self._rng.uniform(lo, max(true_range, lo)))
+                        data['interfered'] = True
+                        changed = True
+            if changed:
+                lo, hi = data.get('min_range', -math.inf), data.get('max_range', math.inf)
+                data['range'] = float(min(max(data['range'], lo), hi))
+                return replace(s, data=data)
+            return s
+        if s.sensor == 'velocity':
+            bias = np.zeros(2)
+            for _, f in self._of('flow_bias_step'):
+                if who in f.vehicles and f.active(t):
+                    bias += np.asarray(f.bias_mps)
+            if np.any(bias) and s.data.get('valid', True):
+                data = dict(s.data)
+                v = np.array(data['linear'], dtype=float)
+                v[:2] += bias
+                data['linear'] = v
+                return replace(s, data=data)
+        return s

@@ -1,0 +1,67 @@
+"""The formation safety supervisor of a simulated mission (issue 7), for ``collab-uav mission``.
+
+``safety_specs(scenario)`` returns the ``safety_supervisor`` process with the packaged
+``config/safety_supervisor.yaml`` and the overrides a simulation needs:
+
+* ``use_sim_time`` (header ages on the sim clock; its decision timer stays on the steady clock);
+* ``pose_source: mocap``: the simulator always publishes ``/mocap/<uav>/pose`` (motion capture is
+  ground truth in the vision scenarios, which is what separation and geofence must judge);
+* ``estimator_enabled: false``, in every simulated scenario for now: a motion-capture mission has
+  no relative estimator (its missing diagnostics would hold the formation), and in a camera
+  mission the relative estimator reports ``DEGRADED: no camera fix yet`` from its start, before
+  the simulator's first period; the supervisor acts on that (the startup grace covers only inputs
+  never received) and lands the formation before the flight begins (measured in the ``faults``
+  scenario). Its wall-clock T_lost (5 s) is also shorter in sim time than a 3 s camera loss when
+  the camera graph runs at 0.4x real time. Pass ``estimator=True`` to enable it anyway;
+* ``future_tolerance_s: 0.1`` (one control period of 65 ms plus margin): in lockstep the motion
+  capture of a period can reach the supervisor before that period's ``/clock``, so a 50 ms bound
+  flags every other pose as stamped in the future (measured: 0.052-0.063 s);
+* ``link_enabled: false``: a simulation has no ardrone_bridge (``--over-wire`` runs do, and keep
+  the packaged default);
+* separation bounds from the load: d_min 1.5 m and the load length (config/sim.yaml, 4.0 m) plus
+  0.5 m slack; the geofence of the room, [-5, 5] x [-5, 5] x [-0.5, 3] m.
+
+The supervisor's delays are steady (wall) seconds: in a lockstep run faster than real time they
+are longer in sim time (docs/safety.md).
+"""
+from __future__ import annotations
+
+from collab_uav_common.config import config_path
+from collab_uav_sim.bringup import ProcessSpec, executable
+from collab_uav_sim.scenario import Scenario
+
+SEPARATION_MIN_M = 1.5
+SEPARATION_SLACK_M = 0.5
+GEOFENCE_MIN_M = (-5.0, -5.0, -0.5)
+GEOFENCE_MAX_M = (5.0, 5.0, 3.0)
+
+
+def _list(values) -> str:
+    return '[' + ','.join(f'{float(v)!r}' for v in values) + ']'
+
+
+def load_length_m(scenario: Scenario) -> float:
+    """Length [m] of the simulated load (config/sim.yaml and the scenario's ``sim:``)."""
+    from collab_uav_sim.sim_setup import scenario_sim_config
+    return float(scenario_sim_config(scenario).load.length)
+
+
+def safety_specs(scenario: Scenario, over_wire: bool = False,
+                 estimator: bool = False) -> list[ProcessSpec]:
+    """The safety supervisor process for ``scenario`` (one spec, named ``safety_supervisor``).
+
+    ``over_wire``: the mission flies through ardrone_bridge processes (keep the link check);
+    ``estimator``: enable the estimator check (camera scenarios only; see the module doc).
+    """
+    camera = estimator and scenario.relative_state == 'camera'
+    args = ['--params-file', str(config_path('safety_supervisor')),
+            '-p', 'use_sim_time:=true',
+            '-p', 'pose_source:=mocap',
+            '-p', f'estimator_enabled:={"true" if camera else "false"}',
+            '-p', f'link_enabled:={"true" if over_wire else "false"}',
+            '-p', 'future_tolerance_s:=0.1',
+            '-p', f'separation_min_m:={SEPARATION_MIN_M}',
+            '-p', f'separation_max_m:={load_length_m(scenario) + SEPARATION_SLACK_M}',
+            '-p', 'geofence_min_m:=' + _list(GEOFENCE_MIN_M),
+            '-p', 'geofence_max_m:=' + _list(GEOFENCE_MAX_M)]
+    return [ProcessSpec('safety_supervisor', executable('safety_supervisor'), args)]

@@ -1,0 +1,376 @@
+"""Simulation-layer reliability cases of issue 7 (shared/reference/reliability_cases.md).
+
+Each case flies the process graph of ``collab-uav mission`` in lockstep with faults injected at
+exact sim times (collab_uav_sim.faults) or by signals to a process, and checks the case's pass
+criteria from the bag (sim time) or from a test subscriber (wall time, steady clock):
+
+* case 10 (camera target lost 3 s) and case 12 (a 2 m vision jump): the ``faults`` flight;
+* case 13 (sonar spikes in 10 Hz bursts and cross-talk): ``faults_sonar``;
+* case 14 (operator reversal toward the rear UAV): a scenario written here;
+* case 17 (``kill -9`` of the rear controller) and case 18 (``/clock`` stall by SIGSTOP of the
+  simulator): short motion-capture flights.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from collab_uav_sim.bag_reader import pose_series, read_bag
+
+from fault_flights import (D_MIN_M, LOAD_SLACK_MAX_M, faults_flight, fly, mission_specs,
+                           separation_violations)
+
+pytestmark = pytest.mark.graph
+
+RELATIVE_REFERENCE_M = 2.5
+
+
+@pytest.fixture(scope='module')
+def faults_bag():
+    return read_bag(faults_flight()[0])
+
+
+def estimator_statuses(bag):
+    """(stamp [s], degraded) of the relative estimator's /diagnostics statuses, in bag order."""
+    out = []
+    for _, msg in bag['/diagnostics']:
+        stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        for s in msg.status:
+            if s.name.startswith('/rear/relative_estimator'):
+                values = {kv.key: kv.value for kv in s.values}
+                out.append((stamp, values.get('degraded') == 'True'))
+    return out
+
+
+def common_poses(bag, a: str, b: str):
+    ta, pa, _ = pose_series(bag, a, stamp='header')
+    tb, pb, _ = pose_series(bag, b, stamp='header')
+    t, ia, ib = np.intersect1d(np.round(ta, 6), np.round(tb, 6), return_indices=True)
+    return t, pa[ia], pb[ib]
+
+
+# ------------------------------------------------------------------------------- case 10
+def test_case10_camera_target_lost_3s_coasts_flags_degraded_and_resumes(faults_bag):
+    bag = faults_bag
+    lost, back = 4.0, 7.0  # the camera_dropout of config/scenarios/faults.yaml
+    t, rel, _ = pose_series(bag, '/sim/relative_pose', stamp='header')
+    window = (t >= lost) & (t <= back + 1.0)
+    error = np.abs(np.linalg.norm(rel[window], axis=1) - RELATIVE_REFERENCE_M)
+    assert window.sum() > 60 and error.max() <= 1.0, error.max()
+    ts, front, rear = common_poses(bag, '/sim/front/pose', '/sim/rear/pose')
+    assert np.all(np.linalg.norm(front - rear, axis=1) > D_MIN_M)
+    # DEGRADED during the loss (its 100 ms bound: the xfail below; the last frame before the
+    # loss is at 3.967 s) ...
+    tt, _, _ = pose_series(bag, '/rear/target_pose', stamp='header')
+    last_fix = tt[tt < lost].max()
+    statuses = estimator_statuses(bag)
+    degraded_at = min(s for s, d in statuses if d and s > last_fix)
+    assert degraded_at < back
+    # ... and tracking again within 1 s of the target's return
+    first_fix_back = tt[tt >= back].min()
+    assert first_fix_back - back <= 1.0
+    recovered_at = min(s for s, d in statuses if not d and s > degraded_at)
+    assert recovered_at - back <= 1.0, recovered_at
+
+
+@pytest.mark.xfail(strict=False, reason=(
+    'met in some runs only: the relative estimator checks its 0.1 s degraded_timeout when an '
+    'input arrives, and stamps the flag with its estimate time; in lockstep the order and '
+    'batching of its inputs vary with the load of the machine, so DEGRADED came 0.100 s, 0.167 s '
+    'or 0.283 s (full suite running) after the last fix: a strict xfail would be flaky'))
+def test_case10_degraded_within_100ms_of_the_last_fix(faults_bag):
+    tt, _, _ = pose_series(faults_bag, '/rear/target_pose', stamp='header')
+    last_fix = tt[tt < 4.0].max()
+    degraded_at = min(s for s, d in estimator_statuses(faults_bag) if d and s > last_fix)
+    assert degraded_at - last_fix <= 0.1 + 1e-6
+
+
+# ------------------------------------------------------------------------------- case 12
+def test_case12_a_2m_vision_jump_is_rejected_by_the_observer(faults_bag):
+    bag = faults_bag
+    jump = 11.0  # the camera_outlier of config/scenarios/faults.yaml: +2 m along x (map)
+    tt, fixes, _ = pose_series(bag, '/rear/target_pose', stamp='header')
+    # the fault reached the vision pipeline: one fix about 2 m too far ...
+    after = (tt >= jump) & (tt < jump + 0.1)
+    assert np.any(fixes[after, 0] > RELATIVE_REFERENCE_M + 1.5), fixes[after]
+    # ... and the relative estimate moved less than 0.2 m over the next 0.5 s
+    te, est, _ = pose_series(bag, '/rear/relative_pose', stamp='header')
+    before = est[te <= jump][-1]
+    window = (te >= jump) & (te <= jump + 0.5)
+    change = np.linalg.norm(est[window] - before, axis=1)
+    assert window.sum() >= 7 and change.max() < 0.2, change.max()
+
+
+# ------------------------------------------------------------------------------- case 13
+@pytest.fixture(scope='module')
+def sonar_bag(tmp_path_factory):
+    from conftest import next_domain_id
+    out = tmp_path_factory.mktemp('sonar')
+    bag, codes = fly(mission_specs('faults_sonar', out, 12.0), out, next_domain_id())
+    return read_bag(bag), codes
+
+
+def test_case13_sonar_faults_reach_the_altimeter_stream(sonar_bag):
+    """The injection works (this is what the xfail below measures against)."""
+    bag, codes = sonar_bag
+    assert all(c == 0 for c in codes.values()), codes
+    ranges = np.array([m.range for _, m in bag['/front/sonar_height']])
+    stamps = np.array([m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec
+                       for _, m in bag['/front/sonar_height']])
+    # a spike: the reading 0.6 m or more off the true height (level flight, tilt < 3 deg)
+    tp, truth, _ = pose_series(bag, '/sim/front/pose', stamp='header')
+    spike = np.abs(ranges - np.interp(stamps, tp, truth[:, 2])) > 0.6
+    in_window = (stamps >= 4.0) & (stamps < 7.0)
+    assert 28 <= (spike & in_window).sum() <= 31, (spike & in_window).sum()  # 10 Hz for 3 s
+    assert not np.any(spike & (stamps < 4.0))
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    'not met: the vertical filter (collab_uav_estimation.vertical_filter) takes each +-1 m sonar '
+    'spike for a floor change and re-anchors its floor datum; the spikes accumulate and its '
+    'height estimate runs away (measured: front odometry z error 5.6 m, the front UAV climbed to '
+    '2.6 m and then sank to the floor, the rear climbed to 1.95 m)'))
+def test_case13_altitude_estimate_within_0_3m_and_no_uncommanded_climb(sonar_bag):
+    bag, _ = sonar_bag
+    t, truth, odom = common_poses(bag, '/sim/front/pose', '/front/odom')
+    assert np.abs(odom[:, 2] - truth[:, 2]).max() <= 0.3
+    for topic in ('/sim/front/pose', '/sim/rear/pose'):
+        _, p, _ = pose_series(bag, topic, stamp='header')
+        assert p[:, 2].max() - 1.0 <= 0.5, topic
+
+
+# ------------------------------------------------------------------------------- case 14
+REVERSAL_YAML = """
+description: "Worst-case operator reversal: forward 1.5 m, then 3.5 m back toward the rear UAV"
+duration_s: 10.0
+seed: 3
+front_state: mocap
+relative_state: mocap
+relative_reference_m: [3.5, 0.0, 0.0]
+references:
+  - {t_s: 0.0, position_m: [1.75, 0.0, 1.0]}
+  - {t_s: 0.5, position_m: [3.25, 0.0, 1.0]}
+  - {t_s: 2.5, position_m: [-0.25, 0.0, 1.0]}
+"""
+
+
+def test_case14_operator_reversal_keeps_separation_within_d_min_and_the_load(tmp_path: Path):
+    from conftest import next_domain_id
+    scenario = tmp_path / 'reversal.yaml'
+    scenario.write_text(REVERSAL_YAML)
+    bag_dir, codes = fly(mission_specs(str(scenario), tmp_path, 10.0), tmp_path, next_domain_id())
+    assert all(c == 0 for c in codes.values()), codes
+    bag = read_bag(bag_dir)
+    t, front, rear = common_poses(bag, '/sim/front/pose', '/sim/rear/pose')
+    assert t[-1] > 9.9 and len(t) >= 150, 'every sim step'
+    # the front really reversed toward the rear UAV (a head-on command)
+    assert front[t > 2.5, 0].min() < front[t < 2.5, 0].max() - 1.0
+    bad = separation_violations(front, rear)
+    d = np.linalg.norm(front - rear, axis=1)
+    assert bad.size == 0, f'separation {d.min():.3f}..{d.max():.3f} m outside ' \
+        f'[{D_MIN_M}, {LOAD_SLACK_MAX_M}]'
+    # negative control: the same checker, with the bound that this run did not violate
+    # tightened past what it flew, reports the violation
+    assert separation_violations(front, rear, d_min=d.min() + 0.01).size > 0
+
+
+# ------------------------------------------------------------------------------- cases 17, 18
+SHORT_YAML = """
+description: "Short motion-capture flight for the process-fault cases"
+duration_s: {duration}
+seed: 1
+front_state: mocap
+relative_state: mocap
+relative_reference_m: [3.5, 0.0, 0.0]
+references:
+  - {{t_s: 0.0, position_m: [1.75, 0.0, 1.0]}}
+  - {{t_s: 1.0, position_m: [2.75, 0.0, 1.0]}}
+"""
+
+
+def _short_scenario(tmp_path: Path, duration: float) -> str:
+    path = tmp_path / 'short.yaml'
+    path.write_text(SHORT_YAML.format(duration=duration))
+    return str(path)
+
+
+class Watcher:
+    """A test subscriber: receipt time (steady) and value of cmd_vel, /clock, /safety/action."""
+
+    def __init__(self, context):
+        import rclpy
+        from geometry_msgs.msg import TwistStamped
+        from rosgraph_msgs.msg import Clock
+        from std_msgs.msg import String
+        from collab_uav_common.ros import qos
+        self.node = rclpy.create_node('reliability_watcher', context=context)
+        self.executor = rclpy.executors.SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+        self.cmd: list[tuple[float, np.ndarray]] = []
+        self.actions: list[tuple[float, str]] = []
+        self.sim_time = 0.0
+        self.last_clock = 0.0
+        self.node.create_subscription(TwistStamped, '/rear/cmd_vel', self._on_cmd, qos.COMMAND)
+        self.node.create_subscription(Clock, '/clock', self._on_clock, qos.CLOCK)
+        self.node.create_subscription(String, '/safety/action', lambda m: self.actions.append(
+            (time.monotonic(), m.data)), qos.LATCHED)
+
+    def _on_cmd(self, m) -> None:
+        v = np.array([m.twist.linear.x, m.twist.linear.y, m.twist.linear.z, m.twist.angular.z])
+        self.cmd.append((time.monotonic(), v))
+
+    def _on_clock(self, m) -> None:
+        self.sim_time = m.clock.sec + 1e-9 * m.clock.nanosec
+        self.last_clock = time.monotonic()
+
+    def spin(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+
+
+# The rear controller's input watchdog (config/rear_controller.yaml, controller_base_node):
+# hover once the state is older than input_timeout_s on the steady clock, checked every control
+# period (65 ms) by a steady-clock timer.
+REAR_INPUT_TIMEOUT_S = 0.5
+WATCHDOG_TICK_S = 0.065
+
+
+@pytest.fixture(scope='module')
+def clock_stall(tmp_path_factory):
+    """A motion-capture flight whose simulator is stopped (SIGSTOP) 1.5 s at sim time 2 s."""
+    import rclpy
+    from rclpy.context import Context
+    from conftest import next_domain_id
+    out = tmp_path_factory.mktemp('stall')
+    domain = next_domain_id()
+    context = Context()
+    rclpy.init(context=context, domain_id=domain)
+    watcher = Watcher(context)
+    state: dict = {'stopped_at': None, 'resumed': False}
+
+    def during(graph, _elapsed):
+        watcher.spin(0.05)
+        graph.check()
+        sim = graph.procs['simulator']
+        if state['stopped_at'] is None and watcher.sim_time >= 2.0:
+            os.kill(sim.pid, signal.SIGSTOP)  # /clock stops; every process stays alive
+            state['stopped_at'] = time.monotonic()
+            state['last_clock'] = watcher.last_clock
+        elif (state['stopped_at'] is not None and not state['resumed']
+              and time.monotonic() - state['stopped_at'] > 1.5):
+            os.kill(sim.pid, signal.SIGCONT)
+            state['resumed'] = True
+
+    try:
+        specs = mission_specs(_short_scenario(out, 8.0), out, 8.0, supervisor=False)
+        _, state['codes'] = fly(specs, out, domain, timeout_s=60.0, during=during)
+    finally:
+        watcher.close()
+        rclpy.try_shutdown(context=context)
+    t0 = state['stopped_at']
+    assert t0 is not None and state['resumed']
+    state['before'] = [v for t, v in watcher.cmd if t0 - 0.5 < t < t0]
+    state['hover'] = [t for t, v in watcher.cmd if t > t0 and not np.any(v)]
+    return state
+
+
+def test_case18_clock_stall_rear_watchdog_still_hovers_on_the_steady_clock(clock_stall):
+    s = clock_stall
+    assert all(c == 0 for c in s['codes'].values()), s['codes']
+    assert s['before'] and any(np.any(v != 0.0) for v in s['before']), 'the rear was moving'
+    assert s['hover'], 'no hover command while /clock was stopped'
+    # the watchdog's own bound: input timeout + one tick (+ 50 ms for delivery) after the last
+    # /clock, i.e. after the last state the controller received
+    late = s['hover'][0] - s['last_clock']
+    assert late <= REAR_INPUT_TIMEOUT_S + WATCHDOG_TICK_S + 0.05, late
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    'not met: the rear controller hovers when its state is older than input_timeout_s = 0.5 s, '
+    'checked every 65 ms, so hover comes 0.50-0.57 s after the last /clock (measured 0.56 s); '
+    'meeting <= 0.5 s needs input_timeout_s <= 0.435 s'))
+def test_case18_hover_within_0_5s_of_the_clock_stopping(clock_stall):
+    assert clock_stall['hover'][0] - clock_stall['last_clock'] <= 0.5
+
+
+@pytest.fixture(scope='module')
+def rear_killed(tmp_path_factory):
+    """A mission with the supervisor; ``kill -9`` of the rear controller at sim time 2 s."""
+    import rclpy
+    from rclpy.context import Context
+    from conftest import next_domain_id
+    from collab_uav_common.config import config_dir
+    from collab_uav_sim.bringup import Graph
+    out = tmp_path_factory.mktemp('kill')
+    domain = next_domain_id()
+    context = Context()
+    rclpy.init(context=context, domain_id=domain)
+    watcher = Watcher(context)
+    specs = mission_specs(_short_scenario(out, 30.0), out, 30.0)
+    for spec in specs:
+        if spec.name == 'rear_controller':
+            spec.required = False  # its death is what the test reports
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+               FASTRTPS_DEFAULT_PROFILES_FILE=str(config_dir() / 'fastdds_shm.xml'))
+    graph = Graph(specs, out / 'logs', base_env=env)
+    result: dict = {}
+    try:
+        graph.start()
+        deadline = time.monotonic() + 60.0
+        while watcher.sim_time < 2.0:
+            watcher.spin(0.05)
+            graph.check()
+            assert time.monotonic() < deadline, graph.tail('simulator')
+        os.kill(graph.procs['rear_controller'].pid, signal.SIGKILL)
+        killed = time.monotonic()
+        while (time.monotonic() - killed < 8.0
+               and not any(a == 'land_both' for _, a in watcher.actions)):
+            watcher.spin(0.05)
+        watcher.spin(0.5)
+        result['alive'] = {n: p.poll() is None for n, p in graph.procs.items()}
+        land = [t - killed for t, a in watcher.actions if a == 'land_both' and t > killed]
+        hold = [t - killed for t, a in watcher.actions if a == 'hold' and t > killed]
+        result['land_after_s'] = land[0] if land else None
+        result['hold_after_s'] = hold[0] if hold else None
+        codes = graph.stop([s.name for s in specs if s.name != 'recorder'])
+        codes.update(graph.stop(['recorder'], grace_s=10.0))
+        result['codes'] = codes
+    finally:
+        graph.stop()
+        watcher.close()
+        rclpy.try_shutdown(context=context)
+    result['logs'] = {p.stem: p.read_text(errors='replace') for p in (out / 'logs').glob('*.log')}
+    return result
+
+
+def test_case17_kill_9_of_the_rear_controller_leaves_the_others_alive_and_clean(rear_killed):
+    r = rear_killed
+    assert r['alive']['rear_controller'] is False
+    others_alive = [alive for name, alive in r['alive'].items() if name != 'rear_controller']
+    assert others_alive and all(others_alive), r['alive']
+    assert r['codes']['rear_controller'] == -signal.SIGKILL, 'the crash is reported'
+    others = {n: c for n, c in r['codes'].items() if n != 'rear_controller'}
+    assert others and all(c == 0 for c in others.values()), others
+    for name, text in r['logs'].items():
+        if name != 'rear_controller':
+            assert 'Traceback' not in text, name
+    assert r['hold_after_s'] is not None, 'the supervisor holds the formation'
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    'not met: the supervisor sees a node lost only after heartbeat_timeout_s = 2.5 s (its '
+    'diagnostics come at 1 Hz), holds, and lands node_lost_land_after_s = '
+    '2 s later (measured: hold 2.1 s, land 4.1 s after the crash), not <= 2 s'))
+def test_case17_coordinated_land_starts_within_2s_of_the_crash(rear_killed):
+    assert rear_killed['land_after_s'] is not None
+    assert rear_killed['land_after_s'] <= 2.0, rear_killed['land_after_s']
