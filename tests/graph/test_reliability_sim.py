@@ -130,11 +130,9 @@ def test_case13_sonar_faults_reach_the_altimeter_stream(sonar_bag):
     assert not np.any(spike & (stamps < 4.0))
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    'not met: the vertical filter (collab_uav_estimation.vertical_filter) takes each +-1 m sonar '
-    'spike for a floor change and re-anchors its floor datum; the spikes accumulate and its '
-    'height estimate runs away (measured: front odometry z error 5.6 m, the front UAV climbed to '
-    '2.6 m and then sank to the floor, the rear climbed to 1.95 m)'))
+# (This found two bugs: every +-1 m spike was taken for a floor change, and a sonar sample a
+# little older than the last IMU sample reset the vertical filter. Both are fixed in
+# collab_uav_estimation.vertical_filter: a new level must hold for reanchor_samples samples.)
 def test_case13_altitude_estimate_within_0_3m_and_no_uncommanded_climb(sonar_bag):
     bag, _ = sonar_bag
     t, truth, odom = common_poses(bag, '/sim/front/pose', '/front/odom')
@@ -279,7 +277,9 @@ def clock_stall(tmp_path_factory):
         rclpy.try_shutdown(context=context)
     t0 = state['stopped_at']
     assert t0 is not None and state['resumed']
-    state['before'] = [v for t, v in watcher.cmd if t0 - 0.5 < t < t0]
+    # commands received before the stall (any: on a loaded machine the test's own watcher may
+    # receive nothing in a short window before it)
+    state['before'] = [v for t, v in watcher.cmd if t < t0]
     state['hover'] = [t for t, v in watcher.cmd if t > t0 and not np.any(v)]
     return state
 

@@ -141,7 +141,10 @@ def test_invalid_samples_and_time_jumps_are_counted():
     assert filt.update_sonar(0.04, 0.01) == 'rejected'  # below the minimum range
     assert filt.update_sonar(0.04, 1.0, roll_rad=1.2) == 'rejected'  # too tilted
     assert filt.update_sonar(0.04, 1.0) == 'accepted'
-    filt.predict(0.01, [0.0, 0.0, G], np.eye(3))  # backwards in time
+    filt.predict(0.02, [0.0, 0.0, G], np.eye(3))  # a little late (another topic): fused
+    assert filt.counters['time_jumps'] == 0 and filt.counters['late_samples'] == 1
+    assert filt.initialized
+    filt.predict(-0.5, [0.0, 0.0, G], np.eye(3))  # backwards in time (a reset, a looped bag)
     assert filt.counters['time_jumps'] == 1
     assert not filt.initialized
     assert filt.update_sonar(0.05, 1.0) == 'initialized'
@@ -191,3 +194,18 @@ def test_monte_carlo_covariance_is_consistent():
     lo, hi = scipy.stats.chi2.ppf([0.025, 0.975], 20 * 3) / 20
     assert lo < avg.mean() < hi
     assert np.mean((avg > lo) & (avg < hi)) > 0.9
+
+
+def test_sonar_spikes_are_dropped_not_taken_for_floor_changes():
+    """Reliability case 13: +-1 m single-sample spikes (cross-talk) at 2 Hz for 10 s."""
+    def spikes(t):
+        slot = int(t / 0.5)
+        in_spike = (t - 0.5 * slot) < 0.04  # one 25 Hz sonar sample per half second
+        return (1.0 if slot % 2 else -1.0) if in_spike and t > 2.0 else 0.0
+
+    filt, log = fly(accel_bias=0.0, height=lambda t: 2.0, floor=spikes, duration=12.0)
+    after = [row for row in log if row[0] > 1.0]
+    assert max(abs(row[3] - row[1]) for row in after) < 0.3  # the case's bound
+    assert max(abs(row[3] - row[1]) for row in after) < 0.05  # and in fact: unaffected
+    assert filt.counters['sonar_jumps'] == 0
+    assert filt.counters['sonar_spikes'] >= 15

@@ -334,6 +334,9 @@ class VehicleStateEstimator:
             [1.0, 1.0], cfg.max_gap)
         self.vertical = VerticalFilter(vertical_config)
         p0 = np.asarray(initial_position, dtype=float).reshape(3)
+        # the height starts at the given one (a drone that is already flying) until the first
+        # sonar sample: without it the first odometry would say z = 0 and the autopilot climb
+        self.axes['z'].reset(np.array([p0[2], 0.0]))
         self._p_world = p0[:2].copy()
         self._p_world_cov = cfg.initial_position_std ** 2 * np.eye(2)
         self._rpy = (0.0, 0.0, 0.0)

@@ -68,6 +68,10 @@ class VerticalFilter:
 
     def __init__(self, config: VerticalFilterConfig | None = None) -> None:
         self.config = cfg = config if config is not None else VerticalFilterConfig()
+        # how much older than the filter a sample may be and still be fused instead of resetting
+        # the filter: delivery disorder between topics on a loaded machine reaches a few control
+        # periods; a real time jump (a reset, a looped bag) is seconds
+        self.late_tolerance_s = max(0.3, 2.0 * max(cfg.sonar_period, cfg.imu_period))
         # Steady-state design over one sonar period made of IMU steps.
         if cfg.imu_period >= cfg.sonar_period:  # navdata demo mode: one sample carries both
             n, step = 1, cfg.sonar_period
@@ -82,7 +86,8 @@ class VerticalFilter:
             a_f, np.array([[1.0, 0.0, 0.0]]), q_f, np.array([[cfg.sonar_noise_std ** 2]]))
         self._steady_gain = self.design.gain.reshape(3)
         self._schedule_var = cfg.kalman_gain_variance_ratio * float(self.design.prior_cov[0, 0])
-        self.counters = {'sonar_jumps': 0, 'sonar_rejected': 0, 'imu_rejected': 0,
+        self.counters = {'sonar_jumps': 0, 'sonar_spikes': 0, 'late_samples': 0,
+                         'sonar_rejected': 0, 'imu_rejected': 0,
                          'time_jumps': 0, 'sonar_accepted': 0}
         self.reset()
 
@@ -95,7 +100,9 @@ class VerticalFilter:
         self._accel = 0.0
         self._initialized = False
         self._last_sonar: tuple[float, float] | None = None  # (t, tilt-corrected range)
-        self._anchoring: list[float] = []  # datum candidates after a floor change
+        # a sample that left the expected level: (time, the samples at its level) until it is
+        # confirmed as a floor change or dropped as a spike
+        self._pending: tuple[float, list[float]] | None = None
         if not hasattr(self, 'floor_offset'):
             self.floor_offset = 0.0
 
@@ -118,6 +125,11 @@ class VerticalFilter:
         """False (and reset, counted) when time went backwards or jumped forward too far."""
         if not math.isfinite(self._t):
             self._t = t
+            return True
+        if self._t - self.late_tolerance_s <= t < self._t - 1e-9:
+            # A sample a little older than the filter (the IMU and the sonar come on separate
+            # topics, in no guaranteed order): fused at the filter's time, not a time jump.
+            self.counters['late_samples'] += 1
             return True
         if t < self._t - 1e-9 or t - self._t > self.config.max_gap:
             self.counters['time_jumps'] += 1
@@ -148,9 +160,11 @@ class VerticalFilter:
                      pitch_rad: float = 0.0) -> str:
         """Sonar sample at ``t`` [s]: raw range [m] along the body −z axis, attitude [rad].
 
-        Returns 'accepted', 'initialized', 'jump' (floor change: rejected and re-anchored),
-        'anchoring' (one of the ``reanchor_samples`` samples after a jump that refine the new floor
-        datum; not fused) or 'rejected' (invalid range, tilt or non-finite values).
+        Returns 'accepted', 'initialized', 'anchoring' (a sample off the expected level, or one
+        of the ``reanchor_samples`` samples that confirm it; not fused), 'jump' (the new level
+        confirmed as a floor change: the datum moves so the height stays continuous) or 'rejected'
+        (invalid range, tilt or non-finite values). A level that reverts before it is confirmed
+        is a spike (counted in ``sonar_spikes``) and the returning sample is fused.
         """
         cfg = self.config
         if (not all(math.isfinite(v) for v in (t, range_m, roll_rad, pitch_rad))
@@ -170,29 +184,40 @@ class VerticalFilter:
             self._initialized = True
             self._last_sonar = (t, h)
             return 'initialized'
-        # Jump test: against the previous sample if recent, else against the prediction with a
-        # margin for the motion possible during the gap.
+        # A sample far from the expected height is a floor change (a box under the UAV) or a
+        # glitch (cross-talk, a spike). It is confirmed as a floor change only when the next
+        # samples stay at the new level; a return to the old level makes it a spike, dropped.
+        # Until then nothing is fused: the filter coasts on the accelerometer.
+        predicted = float(self._x[0]) - self.floor_offset  # expected sonar height, this floor
+        if self._pending is not None:
+            _, levels = self._pending
+            # the prediction carries the vehicle's own motion (accelerometer), so the old level
+            # is tested with the plain threshold
+            if abs(h - predicted) <= cfg.jump_threshold:  # back at the old level: a spike
+                self._pending = None
+                self.counters['sonar_spikes'] += 1
+            elif abs(h - float(np.mean(levels))) <= cfg.jump_threshold:
+                levels.append(h)
+                if len(levels) >= cfg.reanchor_samples:  # a new floor: keep the height
+                    self.floor_offset = float(self._x[0]) - float(np.mean(levels))
+                    self._pending = None
+                    self.counters['sonar_jumps'] += 1
+                    self._last_sonar = (t, h)
+                    return 'jump'
+                return 'anchoring'
+            else:  # neither level: start again from this sample
+                self._pending = (t, [h])
+                return 'anchoring'
         if self._last_sonar is not None and t - self._last_sonar[0] <= cfg.jump_window:
             expected, threshold = self._last_sonar[1], cfg.jump_threshold
         else:
             gap = t - self._last_sonar[0] if self._last_sonar is not None else cfg.max_gap
-            expected = self._x[0] - self.floor_offset
+            expected = predicted
             threshold = cfg.jump_threshold + cfg.max_vertical_speed * gap
-        self._last_sonar = (t, h)
-        if abs(h - expected) > threshold:
-            # Floor change: keep the height continuous by moving the floor datum so that the new
-            # floor's samples agree with the estimate; the datum is then refined over the next
-            # samples (the mean of ẑ − h), during which the filter coasts on the accelerometer.
-            self._anchoring = [float(self._x[0]) - h]
-            self.floor_offset = self._anchoring[0]
-            self.counters['sonar_jumps'] += 1
-            return 'jump'
-        if self._anchoring:
-            self._anchoring.append(float(self._x[0]) - h)
-            self.floor_offset = float(np.mean(self._anchoring))
-            if len(self._anchoring) >= cfg.reanchor_samples:
-                self._anchoring = []
+        if self._pending is None and abs(h - expected) > threshold:
+            self._pending = (t, [h])
             return 'anchoring'
+        self._last_sonar = (t, h)
         e = h + self.floor_offset - self._x[0]
         s = self._p[0, 0] + cfg.sonar_noise_std ** 2
         if self._p[0, 0] > self._schedule_var:
