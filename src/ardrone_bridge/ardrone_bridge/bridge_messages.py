@@ -15,6 +15,7 @@ from geometry_msgs.msg import TwistStamped
 from sensor_msgs.msg import BatteryState, CameraInfo, Image, Imu, Range
 
 from collab_uav_common.geometry import quaternion_from_rpy
+from collab_uav_common.ros.conversions import battery_state, bgr8_image, camera_info
 
 from . import frames
 from .navdata import (AltitudeOption, ControlState, NavdataPacket, PhysMeasuresOption,
@@ -115,47 +116,17 @@ def battery_msg(stamp: TimeMsg, frame_id: str, packet: NavdataPacket) -> Battery
     demo = packet.demo
     if demo is None:
         return None
-    msg = BatteryState()
-    msg.header.stamp = stamp
-    msg.header.frame_id = frame_id
-    msg.percentage = float(frames.battery_percent_to_fraction(demo.vbat_flying_percentage))
     raw = packet.get(RawMeasuresOption)
-    msg.voltage = raw.vbat_raw / 1000.0 if raw is not None and raw.vbat_raw else math.nan
-    msg.present = True
-    msg.power_supply_technology = BatteryState.POWER_SUPPLY_TECHNOLOGY_LIPO
-    msg.power_supply_status = BatteryState.POWER_SUPPLY_STATUS_DISCHARGING
-    msg.current = math.nan
-    msg.charge = math.nan
-    msg.capacity = math.nan
-    msg.design_capacity = 1.0  # Ah (AR.Drone 2.0 standard battery)
-    msg.temperature = math.nan
-    return msg
+    voltage = raw.vbat_raw / 1000.0 if raw is not None and raw.vbat_raw else math.nan
+    return battery_state(stamp, frame_id,
+                         float(frames.battery_percent_to_fraction(demo.vbat_flying_percentage)),
+                         voltage)
 
 
 def image_msg(stamp: TimeMsg, frame_id: str, image: np.ndarray) -> Image:
-    msg = Image()
-    msg.header.stamp = stamp
-    msg.header.frame_id = frame_id
-    msg.height, msg.width = int(image.shape[0]), int(image.shape[1])
-    msg.encoding = 'bgr8'
-    msg.is_bigendian = 0
-    msg.step = int(image.shape[1] * 3)
-    msg.data = np.ascontiguousarray(image, dtype=np.uint8).tobytes()
-    return msg
+    return bgr8_image(stamp, frame_id, image)
 
 
 def camera_info_msg(stamp: TimeMsg, frame_id: str, width: int, height: int,
                     camera_matrix: np.ndarray, distortion: list[float]) -> CameraInfo:
-    msg = CameraInfo()
-    msg.header.stamp = stamp
-    msg.header.frame_id = frame_id
-    msg.width, msg.height = int(width), int(height)
-    msg.distortion_model = 'plumb_bob'
-    d = [float(v) for v in distortion]
-    msg.d = (d + [0.0] * 5)[:5]
-    k = np.asarray(camera_matrix, dtype=float)
-    msg.k = [float(v) for v in k.ravel()]
-    msg.r = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
-    msg.p = [float(k[0, 0]), 0.0, float(k[0, 2]), 0.0, 0.0, float(k[1, 1]), float(k[1, 2]), 0.0,
-             0.0, 0.0, 1.0, 0.0]
-    return msg
+    return camera_info(stamp, frame_id, width, height, camera_matrix, distortion)

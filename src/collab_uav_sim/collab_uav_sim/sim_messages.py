@@ -7,7 +7,8 @@ import numpy as np
 from geometry_msgs.msg import PoseStamped, TwistStamped
 from sensor_msgs.msg import BatteryState, CameraInfo, Image, Imu, Range
 
-from collab_uav_common.ros.conversions import seconds_to_stamp
+from collab_uav_common.ros.conversions import (battery_state, bgr8_image, camera_info,
+                                              seconds_to_stamp)
 
 
 def _fill_pose(msg: PoseStamped, t_s: float, frame: str, position, quaternion) -> PoseStamped:
@@ -68,49 +69,17 @@ def range_msg(t_s: float, frame: str, data: dict) -> Range:
 
 
 def battery_msg(t_s: float, frame: str, data: dict) -> BatteryState:
-    msg = BatteryState()
-    msg.header.stamp = seconds_to_stamp(t_s)
-    msg.header.frame_id = frame
-    msg.voltage = float(data['voltage'])
-    msg.percentage = float(data['percent']) / 100.0
-    msg.present = True
-    msg.power_supply_technology = BatteryState.POWER_SUPPLY_TECHNOLOGY_LIPO
-    msg.power_supply_status = BatteryState.POWER_SUPPLY_STATUS_DISCHARGING
-    msg.current = math.nan
-    msg.charge = math.nan
-    msg.capacity = math.nan
-    msg.design_capacity = 1.0  # Ah (AR.Drone 2.0 standard battery)
-    msg.temperature = math.nan
-    return msg
+    return battery_state(seconds_to_stamp(t_s), frame, float(data['percent']) / 100.0,
+                         float(data['voltage']))
 
 
 def image_msg(t_s: float, frame: str, image: np.ndarray) -> Image:
-    msg = Image()
-    msg.header.stamp = seconds_to_stamp(t_s)
-    msg.header.frame_id = frame
-    msg.height, msg.width = int(image.shape[0]), int(image.shape[1])
-    msg.encoding = 'bgr8'
-    msg.is_bigendian = 0
-    msg.step = int(image.shape[1] * 3)
-    msg.data = np.ascontiguousarray(image, dtype=np.uint8).tobytes()
-    return msg
+    return bgr8_image(seconds_to_stamp(t_s), frame, image)
 
 
 def camera_info_msg(t_s: float, frame: str, width: int, height: int, camera_matrix: np.ndarray,
                     distortion: np.ndarray) -> CameraInfo:
-    msg = CameraInfo()
-    msg.header.stamp = seconds_to_stamp(t_s)
-    msg.header.frame_id = frame
-    msg.width, msg.height = int(width), int(height)
-    msg.distortion_model = 'plumb_bob'
-    d = [float(v) for v in np.asarray(distortion).ravel()]
-    msg.d = (d + [0.0] * 5)[:5]
-    k = np.asarray(camera_matrix, dtype=float)
-    msg.k = [float(v) for v in k.ravel()]
-    msg.r = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
-    msg.p = [float(k[0, 0]), 0.0, float(k[0, 2]), 0.0, 0.0, float(k[1, 1]), float(k[1, 2]), 0.0,
-             0.0, 0.0, 1.0, 0.0]
-    return msg
+    return camera_info(seconds_to_stamp(t_s), frame, width, height, camera_matrix, distortion)
 
 
 def _diag3(var: float) -> list[float]:

@@ -8,6 +8,7 @@ from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, TwistStamped
 from nav_msgs.msg import Odometry
+from sensor_msgs.msg import BatteryState, CameraInfo, Image
 
 from collab_uav_common.geometry import rpy_from_quaternion
 
@@ -76,6 +77,57 @@ def fill_twist_command(msg: TwistStamped, command: np.ndarray) -> TwistStamped:
     msg.twist.angular.x = 0.0
     msg.twist.angular.y = 0.0
     msg.twist.angular.z = float(command[3])
+    return msg
+
+
+def battery_state(stamp: TimeMsg, frame_id: str, fraction: float,
+                  voltage_v: float) -> BatteryState:
+    """An AR.Drone 2.0 battery reading (LiPo, discharging; unknown fields NaN), for the vehicle
+    interface that the simulator and the bridge both offer."""
+    msg = BatteryState()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.percentage = float(fraction)
+    msg.voltage = float(voltage_v)
+    msg.present = True
+    msg.power_supply_technology = BatteryState.POWER_SUPPLY_TECHNOLOGY_LIPO
+    msg.power_supply_status = BatteryState.POWER_SUPPLY_STATUS_DISCHARGING
+    msg.current = math.nan
+    msg.charge = math.nan
+    msg.capacity = math.nan
+    msg.design_capacity = 1.0  # Ah (AR.Drone 2.0 standard battery)
+    msg.temperature = math.nan
+    return msg
+
+
+def bgr8_image(stamp: TimeMsg, frame_id: str, image: np.ndarray) -> Image:
+    """An (H, W, 3) uint8 BGR array as a sensor_msgs/Image."""
+    msg = Image()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.height, msg.width = int(image.shape[0]), int(image.shape[1])
+    msg.encoding = 'bgr8'
+    msg.is_bigendian = 0
+    msg.step = int(image.shape[1] * 3)
+    msg.data = np.ascontiguousarray(image, dtype=np.uint8).tobytes()
+    return msg
+
+
+def camera_info(stamp: TimeMsg, frame_id: str, width: int, height: int,
+                camera_matrix: np.ndarray, distortion) -> CameraInfo:
+    """CameraInfo of an unrectified plumb-bob camera (intrinsics K [px], distortion k1 k2 p1 p2 k3)."""
+    msg = CameraInfo()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.width, msg.height = int(width), int(height)
+    msg.distortion_model = 'plumb_bob'
+    d = [float(v) for v in np.asarray(distortion, dtype=float).ravel()]
+    msg.d = (d + [0.0] * 5)[:5]
+    k = np.asarray(camera_matrix, dtype=float)
+    msg.k = [float(v) for v in k.ravel()]
+    msg.r = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+    msg.p = [float(k[0, 0]), 0.0, float(k[0, 2]), 0.0, 0.0, float(k[1, 1]), float(k[1, 2]), 0.0,
+             0.0, 0.0, 1.0, 0.0]
     return msg
 
 
