@@ -15,13 +15,14 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export ROS_DOMAIN_ID ?= 42
 export PYTHONDONTWRITEBYTECODE := 1
 
-.PHONY: install demo test bench gains clean help
+.PHONY: install demo test bench gains fuzz clean help
 
 help:
 	@echo "make demo   - fly the paper's step experiments in simulation and print the report"
 	@echo "make test   - run the whole test suite"
 	@echo "make bench  - run the benchmarks and write bench/results.json"
 	@echo "make gains  - print the LQR gains next to the paper's Tables 3 and 4"
+	@echo "make fuzz   - fuzz the AR.Drone codecs with atheris (FUZZ_SECONDS per target, 600)"
 
 $(VPY):
 	$(PYTHON) -m venv $(VENV)
@@ -45,6 +46,14 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(VPY) -m collab_uav_sim.tools.bench
+
+# Coverage-guided fuzzing of navdata, AT and PaVE parsing (reliability case 4; the nightly job).
+FUZZ_SECONDS ?= 600
+fuzz: $(STAMP)
+	$(VPY) -m pip install --disable-pip-version-check -q -r requirements-fuzz.txt
+	@for target in navdata at pave; do \
+	    $(VPY) tests/fuzz/fuzz_codecs.py $$target --seconds $(FUZZ_SECONDS) || exit 1; \
+	done
 
 clean:
 	rm -rf $(VENV) build install log .pytest_cache

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from collab_uav_control.controller_base_node import WATCHDOG_PERIOD_S
 from collab_uav_sim.bag_reader import pose_series, read_bag
 
 from fault_flights import (D_MIN_M, LOAD_SLACK_MAX_M, faults_flight, fly, mission_specs,
@@ -217,6 +218,10 @@ class Watcher:
         self.node.create_subscription(Clock, '/clock', self._on_clock, qos.CLOCK)
         self.node.create_subscription(String, '/safety/action', lambda m: self.actions.append(
             (time.monotonic(), m.data)), qos.LATCHED)
+        from diagnostic_msgs.msg import DiagnosticArray
+        self.status: list[tuple[float, str]] = []
+        self.node.create_subscription(DiagnosticArray, '/safety/status', lambda m: self.status.extend(
+            (time.monotonic(), s.message) for s in m.status), qos.STATE)
 
     def _on_cmd(self, m) -> None:
         v = np.array([m.twist.linear.x, m.twist.linear.y, m.twist.linear.z, m.twist.angular.z])
@@ -237,10 +242,33 @@ class Watcher:
 
 
 # The rear controller's input watchdog (config/rear_controller.yaml, controller_base_node):
-# hover once the state is older than input_timeout_s on the steady clock, checked every control
-# period (65 ms) by a steady-clock timer.
-REAR_INPUT_TIMEOUT_S = 0.5
-WATCHDOG_TICK_S = 0.065
+# hover once the state is older than input_timeout_s on the steady clock, checked every
+# WATCHDOG_PERIOD_S by a steady-clock timer. Lockstep missions lengthen it to the simulator's
+# patience (collab_uav_sim.tools.mission); this test flies the flight settings, which are what
+# case 18 is about (a real-time graph whose /clock stops).
+def _rear_input_timeout_s() -> float:
+    import yaml
+    from collab_uav_common.config import config_dir
+    data = yaml.safe_load((config_dir() / 'rear_controller.yaml').read_text())
+    return float(data['/**/rear_controller']['ros__parameters']['input_timeout_s'])
+
+
+REAR_INPUT_TIMEOUT_S = _rear_input_timeout_s()
+WATCHDOG_TICK_S = WATCHDOG_PERIOD_S
+
+
+def flight_watchdog(ros_args: list[str]) -> list[str]:
+    """``ros_args`` without the lockstep overrides of the controllers' watchdog
+    (collab_uav_sim.tools.mission): the params file's flight settings apply again."""
+    out, i = [], 0
+    while i < len(ros_args):
+        if ros_args[i] == '-p' and ros_args[i + 1].split(':=')[0] in ('input_timeout_s',
+                                                                       'input_deadline_s'):
+            i += 2
+            continue
+        out.append(ros_args[i])
+        i += 1
+    return out
 
 
 @pytest.fixture(scope='module')
@@ -271,6 +299,9 @@ def clock_stall(tmp_path_factory):
 
     try:
         specs = mission_specs(_short_scenario(out, 8.0), out, 8.0, supervisor=False)
+        for spec in specs:  # the controllers' flight watchdog, not the lockstep one
+            if spec.name in ('front_autopilot', 'rear_controller'):
+                spec.ros_args = flight_watchdog(spec.ros_args)
         _, state['codes'] = fly(specs, out, domain, timeout_s=60.0, during=during)
     finally:
         watcher.close()
@@ -295,12 +326,10 @@ def test_case18_clock_stall_rear_watchdog_still_hovers_on_the_steady_clock(clock
     assert late <= REAR_INPUT_TIMEOUT_S + WATCHDOG_TICK_S + 0.05, late
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    'not met: the rear controller hovers when its state is older than input_timeout_s = 0.5 s, '
-    'checked every 65 ms, so hover comes 0.50-0.57 s after the last /clock (measured 0.56 s); '
-    'meeting <= 0.5 s needs input_timeout_s <= 0.435 s'))
 def test_case18_hover_within_0_5s_of_the_clock_stopping(clock_stall):
-    assert clock_stall['hover'][0] - clock_stall['last_clock'] <= 0.5
+    late = clock_stall['hover'][0] - clock_stall['last_clock']
+    print(f'case 18: hover {late:.3f} s after the last /clock')  # shown with pytest -s
+    assert late <= 0.5, late
 
 
 @pytest.fixture(scope='module')
@@ -342,6 +371,8 @@ def rear_killed(tmp_path_factory):
         hold = [t - killed for t, a in watcher.actions if a == 'hold' and t > killed]
         result['land_after_s'] = land[0] if land else None
         result['hold_after_s'] = hold[0] if hold else None
+        result['hold_reason'] = next((m for t, m in watcher.status
+                                      if t > killed and m.startswith('hold')), '')
         codes = graph.stop([s.name for s in specs if s.name != 'recorder'])
         codes.update(graph.stop(['recorder'], grace_s=10.0))
         result['codes'] = codes
@@ -367,10 +398,20 @@ def test_case17_kill_9_of_the_rear_controller_leaves_the_others_alive_and_clean(
     assert r['hold_after_s'] is not None, 'the supervisor holds the formation'
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    'not met: the supervisor sees a node lost only after heartbeat_timeout_s = 2.5 s (its '
-    'diagnostics come at 1 Hz), holds, and lands node_lost_land_after_s = '
-    '2 s later (measured: hold 2.1 s, land 4.1 s after the crash), not <= 2 s'))
-def test_case17_coordinated_land_starts_within_2s_of_the_crash(rear_killed):
-    assert rear_killed['land_after_s'] is not None
-    assert rear_killed['land_after_s'] <= 2.0, rear_killed['land_after_s']
+# Case 17 reads "bridge sends hover <= 0.5 s after the crash ... a coordinated land starts <= 2 s
+# later": later than the hover. A land <= 2 s after the crash itself would contradict case 11(c)
+# (no escalation step < 2 s after the previous one: the hold comes first), so the bound is
+# crash + 0.5 s + 2 s, and the hold (formation stopped) must come within the hover's 0.5 s.
+def test_case17_hold_within_0_5s_and_coordinated_land_within_2s_after_it(rear_killed):
+    r = rear_killed
+    print(f"case 17: hold {r['hold_after_s']:.3f} s, land {r['land_after_s']:.3f} s after the "
+          f"kill")  # shown with pytest -s
+    assert r['hold_after_s'] <= 0.5, r['hold_after_s']
+    assert r['land_after_s'] is not None
+    assert r['land_after_s'] <= 0.5 + 2.0, r['land_after_s']
+    assert 'liveliness' in r['hold_reason'], r['hold_reason']  # the lease, not the heartbeat
+
+
+def test_case17_the_simulated_bridge_hovers_the_crashed_controllers_vehicle(rear_killed):
+    text = rear_killed['logs']['simulator']
+    assert 'rear: no cmd_vel' in text and 'its command stream is lost' in text, text[-2000:]

@@ -6,6 +6,7 @@ test advances, as the nodes' watchdogs run on a steady clock in real flights.
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 import pytest
@@ -17,6 +18,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu
 
 from collab_uav_common.geometry import quaternion_from_rpy
+from collab_uav_common.ros import qos
 from collab_uav_common.ros.conversions import seconds_to_stamp
 from collab_uav_control.controllers import (FrontAutopilot, RearController, RelativeState,
                                             VehicleState)
@@ -64,7 +66,6 @@ def pose_msg(t, position, rpy=(0.0, 0.0, 0.0), frame='map'):
 
 
 def spin_until(executor, predicate, timeout_s=5.0):
-    import time
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         executor.spin_once(timeout_sec=0.02)
@@ -300,3 +301,96 @@ def test_incompatible_qos_is_an_error_in_diagnostics_at_once(front):
     assert spin_until(ex, lambda: bool(errors), timeout_s=5.0)
     assert 'incompatible QoS on reference' in errors[0].message
     assert node.qos_incompatible == {'reference': 1}
+
+
+@pytest.fixture
+def front_with_deadline(ros_context):
+    """A front autopilot that requests a 0.3 s DDS deadline on its motion-capture input (real
+    steady clock: the deadline, not the watchdog, must be what fires first)."""
+    from collab_uav_control.front_autopilot_node import FrontAutopilotNode
+    node = FrontAutopilotNode(context=ros_context, namespace='front', parameter_overrides=[
+        Parameter('use_sim_time', value=True), Parameter('input_timeout_s', value=5.0),
+        Parameter('input_deadline_s', value=0.3)])
+    harness = Harness(ros_context, 'front')
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(node)
+    executor.add_node(harness.node)
+    yield node, harness, executor
+    executor.shutdown()
+    node.destroy_node()
+    harness.node.destroy_node()
+
+
+def test_case16_a_missed_deadline_marks_the_state_stale_and_hovers(front_with_deadline):
+    """Reliability case 16: the publisher stops; the registered deadline callback fires within
+    deadline + 50 ms of its last sample and the controller hovers at once (its steady-clock
+    watchdog, at 5 s here, would not have fired yet)."""
+    node, h, ex = front_with_deadline
+    mocap = h.node.create_publisher(PoseStamped, '/mocap/front/pose', qos.SENSOR_OUT)
+    h.set_time(1.0)
+    h.pub('/front/reference', PoseStamped).publish(pose_msg(1.0, (1.0, 0.0, 1.0)))
+    assert spin_until(ex, lambda: node.references.has_any())
+    last = None
+    for k in range(10):  # a stream at 20 Hz, then silence
+        h.set_time(1.0 + 0.05 * k)
+        mocap.publish(pose_msg(1.0 + 0.05 * k, (0.0, 0.0, 1.0)))
+        last = time.monotonic()
+        spin_until(ex, lambda: False, timeout_s=0.05)
+    assert node.commands_published > node.hover_commands, 'it was controlling'
+    assert node.deadline_missed == {}
+    fired = []
+    assert spin_until(ex, lambda: bool(node.deadline_missed) and (
+        fired.append(time.monotonic()) or True), timeout_s=2.0)
+    assert fired[0] - last <= 0.3 + 0.05, fired[0] - last
+    assert node.deadline_missed == {'/mocap/front/pose': 1}
+    assert 'stale: state' in node.hover_reasons()
+    assert np.all(command_of(h.commands[-1]) == 0.0) or spin_until(
+        ex, lambda: np.all(command_of(h.commands[-1]) == 0.0), timeout_s=0.2)
+    # a fresh sample ends it
+    h.set_time(2.0)
+    mocap.publish(pose_msg(2.0, (0.0, 0.0, 1.0)))
+    assert spin_until(ex, lambda: node.hover_reasons() == ())
+
+
+def test_case16_a_publisher_offering_no_deadline_is_an_incompatible_qos_error(
+        front_with_deadline):
+    """The trap of requested deadlines: a writer that offers none never matches; the controller
+    says so at once instead of silently hearing nothing."""
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    node, h, ex = front_with_deadline
+    h.node.create_publisher(PoseStamped, '/mocap/front/pose',
+                            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+    assert spin_until(ex, lambda: bool(node.qos_incompatible), timeout_s=5.0)
+    assert '/mocap/front/pose' in node.qos_incompatible
+
+
+def test_input_deadline_below_the_offered_one_is_a_config_error(ros_context):
+    from collab_uav_common.errors import ConfigError
+    from collab_uav_control.front_autopilot_node import FrontAutopilotNode
+    with pytest.raises(ConfigError, match='input_deadline_s'):
+        FrontAutopilotNode(context=ros_context, namespace='front', parameter_overrides=[
+            Parameter('input_deadline_s', value=0.05)])
+
+
+def test_case16_a_late_joining_controller_gets_no_old_setpoint(ros_context):
+    """References are volatile (qos.COMMAND): a controller that starts after a reference was
+    published never flies to it; only a reference sent while it runs counts."""
+    from collab_uav_control.front_autopilot_node import FrontAutopilotNode
+    harness = Harness(ros_context, 'front')
+    ref_pub = harness.node.create_publisher(PoseStamped, '/front/reference', qos.COMMAND)
+    ref_pub.publish(pose_msg(0.0, (3.0, 0.0, 1.0)))
+    node = FrontAutopilotNode(context=ros_context, namespace='front',
+                              parameter_overrides=[Parameter('use_sim_time', value=True)])
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(node)
+    executor.add_node(harness.node)
+    try:
+        assert spin_until(executor, lambda: ref_pub.get_subscription_count() > 0)
+        spin_until(executor, lambda: False, timeout_s=0.5)
+        assert not node.references.has_any()
+        ref_pub.publish(pose_msg(0.0, (1.0, 0.0, 1.0)))  # a live one arrives
+        assert spin_until(executor, lambda: node.references.has_any())
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        harness.node.destroy_node()

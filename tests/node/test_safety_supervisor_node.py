@@ -207,6 +207,19 @@ def test_estimator_degraded_and_bridge_link_are_parsed_from_diagnostics(supervis
     assert spin_until(ex, lambda: h.actions[-1] in ('hold', 'land_both'))
 
 
+def test_bridge_security_alarm_is_parsed_and_lands_both(supervisor):
+    node, h, ex, steady = supervisor
+    settle_healthy(node, h, ex)
+    h.diagnostics([('ardrone_bridge /rear', conversions.ERROR, 'SECURITY: uncommanded land',
+                    {'connected': True, 'link_quality': 1.0, 'security_alarm': True,
+                     'security_reason': 'uncommanded land', 'security_bits': '0x00040000'})])
+    assert spin_until(ex, lambda: node.inputs(steady.t).rear.security_alarm is not None)
+    assert '0x00040000' in node.inputs(steady.t).rear.security_alarm
+    assert spin_until(ex, lambda: h.actions[-1] in ('hold', 'land_both'))
+    steady.t += 0.4
+    assert spin_until(ex, lambda: h.lands['front'] and h.lands['rear'])
+
+
 def test_stale_required_node_holds_then_lands(supervisor):
     node, h, ex, steady = supervisor
     settle_healthy(node, h, ex)
@@ -215,6 +228,38 @@ def test_stale_required_node_holds_then_lands(supervisor):
     assert any('liveliness' in r for r in node.supervisor.reasons)
     steady.t += 2.0
     assert spin_until(ex, lambda: h.actions[-1] == 'land_both')
+
+
+def test_a_command_stream_that_loses_its_writer_holds_at_once(supervisor):
+    """Case 17 by DDS liveliness: the rear command writer goes away while every heartbeat is
+    fresh; the supervisor's watch subscription reports it and the formation holds."""
+    from geometry_msgs.msg import TwistStamped
+    from rclpy.node import Node
+    node, h, ex, steady = supervisor
+    controller = Node('fake_rear_controller', context=node.context)
+    ex.add_node(controller)
+    writer = controller.create_publisher(TwistStamped, '/rear/cmd_vel', qos.COMMAND_STREAM)
+    # (a reader counts a writer alive from its first message or liveliness assertion)
+    assert spin_until(ex, lambda: writer.publish(TwistStamped()) or
+                      node.writers_alive['/rear/cmd_vel'] == 1)
+    settle_healthy(node, h, ex)
+    assert node.writers_lost() == frozenset()
+    controller.destroy_publisher(writer)
+    assert spin_until(ex, lambda: h.actions[-1] == 'hold')
+    assert node.writers_lost() == frozenset({'/rear/cmd_vel'})
+    assert any('/rear/cmd_vel' in r and 'lease' in r for r in node.supervisor.reasons)
+    # a new writer (the node restarted) is alive again
+    writer = controller.create_publisher(TwistStamped, '/rear/cmd_vel', qos.COMMAND_STREAM)
+    assert spin_until(ex, lambda: writer.publish(TwistStamped()) or
+                      node.writers_lost() == frozenset())
+    ex.remove_node(controller)
+    controller.destroy_node()
+
+
+def test_a_watched_topic_of_unknown_type_is_a_config_error(ros_context):
+    from collab_uav_common.errors import ConfigError
+    with pytest.raises(ConfigError, match='liveliness_topics'):
+        make(ros_context, Parameter('liveliness_topics', value=['/rear/status']))
 
 
 def test_clock_stall_does_not_stop_the_supervisor(sim_time_supervisor):

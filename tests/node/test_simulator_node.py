@@ -79,7 +79,7 @@ def test_lockstep_advances_one_period_per_pair_of_commands(ros_context):
         fake.node.destroy_node()
 
 
-def test_a_missing_controller_is_held_and_reported(ros_context):
+def test_a_controller_that_never_commands_is_waited_for_each_period_and_reported(ros_context):
     sim = make(ros_context, duration_s=0.26, command_timeout_s=0.1, resend_period_s=0.03,
                startup_timeout_s=0.3)
     fake = FakeControllers(ros_context, answer=('front',))
@@ -88,9 +88,62 @@ def test_a_missing_controller_is_held_and_reported(ros_context):
     ex.add_node(fake.node)
     try:
         assert spin(ex, lambda: sim.done)
-        assert sim.command_timeouts['rear'] == sim.step_count == 4
+        assert sim.step_count == 4
+        assert sim.command_timeouts['rear'] == 2  # at the start, then its stream is lost
+        assert sim.absent == {'rear'}
         assert sim.command_timeouts['front'] == 0
         assert sim.resends > 0  # it re-sent the period while waiting
+    finally:
+        ex.shutdown()
+        sim.destroy_node()
+        fake.node.destroy_node()
+
+
+def test_a_lost_command_stream_flies_the_bridge_watchdog_then_rejoins_the_lockstep(ros_context):
+    """The rear controller stops answering at 0.3 s (a crash) and comes back at 0.9 s: one
+    timeout, then the lockstep goes on without it; its last command flies 0.25 s, then hover
+    (what the bridge's command watchdog sends, case 1/17); its first command back rejoins."""
+    sim = make(ros_context, duration_s=1.3, command_timeout_s=0.2, resend_period_s=0.05)
+    fake = FakeControllers(ros_context)
+    rear_cmd = np.array([0.0, 0.3, 0.0, 0.0])
+    original = fake._on_mocap
+
+    def on_mocap(name, msg):
+        t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        if name == 'rear' and 0.3 <= t < 0.9:
+            return  # crashed
+        if name == 'rear':
+            cmd = TwistStamped()
+            cmd.header.stamp = msg.header.stamp
+            cmd.twist.linear.y = float(rear_cmd[1])
+            fake.pubs['rear'].publish(cmd)
+            return
+        original(name, msg)
+    fake._on_mocap = on_mocap
+    applied = []
+    advance = sim._advance
+
+    def spy(commands):
+        applied.append((round(sim.sim.time, 6), commands['rear'].copy(), set(sim.absent)))
+        advance(commands)
+    sim._advance = spy
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(sim)
+    ex.add_node(fake.node)
+    try:
+        assert spin(ex, lambda: sim.done, 30.0)
+        assert sim.command_timeouts['rear'] == 1
+        assert sim.absent == set()  # back in lockstep
+        by_time = {t: (c, a) for t, c, a in applied}
+        last_fresh = max(t for t in by_time if t < 0.3)
+        for t, (command, absent) in by_time.items():
+            if t < 0.3 or t >= 0.9 + 0.065:
+                np.testing.assert_allclose(command, rear_cmd, err_msg=str(t))
+            elif 'rear' in absent and t - last_fresh < 0.25 - 1e-9:
+                np.testing.assert_allclose(command, rear_cmd, err_msg=str(t))
+            elif 'rear' in absent:
+                assert not np.any(command), (t, command)  # hover
+        assert any('rear' in a and not np.any(c) for _, c, a in applied), 'it hovered'
     finally:
         ex.shutdown()
         sim.destroy_node()

@@ -82,3 +82,36 @@ def test_over_wire_replaces_the_simulator_by_the_emulator_and_two_bridges(tmp_pa
     for spec in specs[2:4]:
         p = params(spec)
         assert p['use_sim_time'] == 'true' and 'allow_non_loopback' not in p
+
+
+def test_fly_controllers_on_motion_capture_request_no_dds_deadline(tmp_path):
+    """A third-party motion-capture driver offers no deadline: requesting one would match
+    nothing. Camera/odometry inputs come from our own publishers, which offer one."""
+    mocap = fly.build_parser().parse_args(['--front-ip', '127.0.0.2', '--rear-ip', '127.0.0.3'])
+    specs = {s.name: s for s in fly.flight_specs(mocap, tmp_path)}
+    assert params(specs['front_autopilot'])['input_deadline_s'] == '0.0'
+    assert params(specs['rear_controller'])['input_deadline_s'] == '0.0'
+    onboard = fly.build_parser().parse_args(['--front-ip', '127.0.0.2', '--rear-ip', '127.0.0.3',
+                                             '--front-state', 'odom',
+                                             '--relative-state', 'camera'])
+    specs = {s.name: s for s in fly.flight_specs(onboard, tmp_path)}
+    assert 'input_deadline_s' not in params(specs['front_autopilot'])  # the params file's 0.4 s
+    assert 'input_deadline_s' not in params(specs['rear_controller'])
+
+
+@pytest.mark.parametrize('realtime', [False, True])
+def test_lockstep_missions_give_the_controllers_the_simulators_patience(tmp_path, realtime):
+    """In lockstep a period lasts as long as the slowest process: the controllers' wall-clock
+    watchdog waits as long as the simulator does, with no DDS deadline; real-time missions keep
+    the flight settings of the params files."""
+    from collab_uav_sim.scenario import load_scenario
+    from collab_uav_sim.tools.mission import LOCKSTEP_INPUT_TIMEOUT_S, graph_specs
+    args = argparse.Namespace(realtime=realtime, record_images=False)
+    specs = {s.name: s for s in graph_specs(load_scenario('step_x'), tmp_path, args, 5.0, 1)}
+    for name in ('front_autopilot', 'rear_controller'):
+        p = params(specs[name])
+        if realtime:
+            assert 'input_timeout_s' not in p and 'input_deadline_s' not in p
+        else:
+            assert float(p['input_timeout_s']) == LOCKSTEP_INPUT_TIMEOUT_S
+            assert p['input_deadline_s'] == '0.0'

@@ -133,6 +133,17 @@ def test_estimator_silent_counts_as_degraded():
     assert first_time(trace, HOLD) == pytest.approx(CFG.estimator_timeout_s - 0.2, abs=0.02)
 
 
+def test_an_estimator_waiting_for_its_first_fix_acts_only_after_the_startup_grace():
+    def inputs(t):
+        return healthy(estimator_degraded=True, estimator_ever_ok=False)
+    trace, sup = run(inputs, CFG.startup_grace_s + 1.0)
+    assert first_time(trace, HOLD) == pytest.approx(CFG.startup_grace_s, abs=0.011)
+    assert 'estimator: no camera fix yet' in sup.reasons
+    # once it has tracked, DEGRADED is a loss at once (the grace is only for the start)
+    trace, _ = run(lambda t: healthy(estimator_degraded=t >= 1.0, estimator_ever_ok=True), 2.0)
+    assert first_time(trace, HOLD) == pytest.approx(1.0, abs=1e-6)
+
+
 def test_estimator_disabled_gives_no_action():
     trace, _ = run(lost_target(1.0), 8.0, disabled('estimator'))
     assert actions(trace) == {NONE}
@@ -233,6 +244,50 @@ def test_node_back_before_the_land_clears_the_hold():
 
 def test_liveliness_disabled_gives_no_action():
     trace, _ = run(lambda t: healthy(heartbeat_ages_s={}), 8.0, disabled('liveliness'))
+    assert actions(trace) == {NONE}
+
+
+def test_case17_lost_writer_lease_holds_at_once_and_lands_2s_later_while_heartbeats_are_fresh():
+    topic = CFG.liveliness_topics[1]
+    crash = 1.0  # the lease of the rear command stream is reported lost at 1 s
+
+    def inputs(t):
+        return healthy(writers_lost=frozenset({topic}) if t >= crash else frozenset())
+    trace, sup = run(inputs, 5.0)
+    # the heartbeats are still fresh: only the lease says the node is gone
+    assert first_time(trace, HOLD) == pytest.approx(crash, abs=0.011)
+    assert first_time(trace, LAND_BOTH) == pytest.approx(crash + CFG.node_lost_land_after_s,
+                                                         abs=0.011)
+    assert any(topic in r for r in sup.reasons)
+
+
+def test_a_lost_lease_of_an_unwatched_topic_or_with_liveliness_disabled_gives_no_action():
+    lost = frozenset({CFG.liveliness_topics[0]})
+    trace, _ = run(lambda t: healthy(writers_lost=lost), 5.0, disabled('liveliness'))
+    assert actions(trace) == {NONE}
+    unwatched = dataclasses.replace(CFG, liveliness_topics=[CFG.liveliness_topics[1]])
+    trace, _ = run(lambda t: healthy(writers_lost=lost), 5.0, unwatched)
+    assert actions(trace) == {NONE}
+
+
+# ------------------------------------------------------------------------ security (23)
+@pytest.mark.parametrize('vehicle', ['front', 'rear'])
+def test_case23_security_alarm_of_one_drone_holds_at_once_and_lands_both(vehicle):
+    alarm = 'uncommanded takeoff: fly bit set, commanded landed (bits 0x00000001)'
+
+    def inputs(t):
+        return healthy(**{vehicle: healthy_drone(security_alarm=alarm if t >= 1.0 else None)})
+    trace, sup = run(inputs, 2.0)
+    assert first_time(trace, HOLD) == pytest.approx(1.0, abs=1e-6)
+    assert first_time(trace, LAND_BOTH) == pytest.approx(1.0 + CFG.emergency_land_after_s,
+                                                         abs=0.011)
+    assert any(vehicle in r and '0x00000001' in r for r in sup.reasons)  # the bits are logged
+
+
+def test_case23_security_disabled_gives_no_action():
+    def inputs(t):
+        return healthy(rear=healthy_drone(security_alarm='uncommanded land'))
+    trace, _ = run(inputs, 2.0, disabled('security'))
     assert actions(trace) == {NONE}
 
 

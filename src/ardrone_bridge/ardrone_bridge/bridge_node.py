@@ -3,8 +3,14 @@
 Subscribes ``cmd_vel`` (TwistStamped fractions, docs/architecture.md), ``takeoff``, ``land``,
 ``reset`` (std_msgs/Empty); publishes ``imu``, ``velocity``, ``sonar_height``, ``battery``,
 ``flight_state`` (latched), ``front_camera/image_raw`` and ``front_camera/camera_info``, and
-``/diagnostics``. The link itself (sockets, the 30 ms tick, the command watchdogs, the handshake)
-is :class:`ardrone_bridge.link.ArdroneLink`, on the steady clock, independent of ROS time.
+``/diagnostics``. A SECURITY alarm of the link (an uncommanded drone state, reliability case #23)
+publishes the diagnostics at once, level ERROR, message ``SECURITY: ...``, and logs an ERROR line
+with the bits; ``security_reset`` (std_msgs/Empty, on the ground only) clears the latched alarm.
+A change of the link state (value ``link_state``: ``ok``, ``degraded`` — navdata below half its
+rate, WARN —, ``interrupted`` — no navdata for ``navdata_gap_s``, ERROR —, ``lost`` — no
+session, ERROR; reliability case #19, docs/bridge.md "Link loss") publishes them at once too.
+The link itself (sockets, the 30 ms tick, the command watchdogs, the handshake) is
+:class:`ardrone_bridge.link.ArdroneLink`, on the steady clock, independent of ROS time.
 
 Exclusivity: two bridges on one machine must not drive the same drone address or use the same
 ultrasound frequency. Each bridge holds an exclusive ``flock`` on ``<run_dir>/address-<ip>.lock``
@@ -18,6 +24,7 @@ import fcntl
 import math
 import os
 import tempfile
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -38,7 +45,7 @@ from . import bridge_messages as bm
 from .at_commands import config_value_text
 from .errors import VehicleLimitsError
 from .frames import VehicleLimits, cmd_vel_to_pcmd
-from .link import ArdroneLink, LinkConfig, LinkConfigError
+from .link import ArdroneLink, LinkConfig, LinkConfigError, SecurityAlarm
 from .navdata import NavdataPacket
 
 #: demo + time + raw_measures + phys_measures + altitude + vision_detect + wifi: the demo packet
@@ -47,6 +54,32 @@ DEFAULT_NAVDATA_OPTIONS = (1 << 0) | (1 << 1) | (1 << 2) | (1 << 3) | (1 << 10) 
     1 << 26)
 #: pic:ultrasound_freq value → frequency [Hz] (reference §6)
 ULTRASOUND_HZ = {7: 22.22, 8: 25.0}
+#: how often the link state is checked for a change to publish at once [s] (steady clock)
+LINK_WATCH_PERIOD_S = 0.02
+#: ``link_state`` values, from the best to the worst (docs/bridge.md "Link loss")
+LINK_STATES = ('ok', 'degraded', 'interrupted', 'lost')
+
+
+def link_state(connected: bool, link_quality: float, navdata_age_s: float | None,
+               navdata_gap_s: float) -> str:
+    """The link as the diagnostics report it (reliability case #19).
+
+    Args:
+        connected: a navdata session is up (no 2 s silence since its first packet).
+        link_quality: navdata packets of the last second over the mode's rate, [0, 1].
+        navdata_age_s: time since the last accepted navdata [s] (None: none in this session).
+        navdata_gap_s: a silence this long is an interruption [s].
+    Returns:
+        ``lost`` (no session: ERROR), ``interrupted`` (session kept, no navdata for
+        ``navdata_gap_s``: ERROR), ``degraded`` (navdata below half its rate: WARN) or ``ok``.
+    """
+    if not connected:
+        return 'lost'
+    if navdata_age_s is None or navdata_age_s >= navdata_gap_s:
+        return 'interrupted'
+    if not link_quality >= 0.5:  # NaN counts as degraded
+        return 'degraded'
+    return 'ok'
 
 
 def default_run_dir() -> str:
@@ -103,8 +136,17 @@ class BridgeConfig:
     run_dir: str = param('', 'folder of the lock files that keep two bridges off one address or '
                          'ultrasound frequency (empty: a per-user folder in the temp dir)',
                          read_only=True)
-    diagnostics_period_s: float = param(1.0, 'diagnostics period', unit='s', low=0.05,
+    diagnostics_period_s: float = param(1.0, 'diagnostics period (a change of link_state or a '
+                                        'SECURITY alarm publishes at once)', unit='s', low=0.05,
                                         high=60.0)
+    navdata_gap_s: float = param(0.25, 'no navdata for this long (session kept): link_state '
+                                 'interrupted, diagnostics ERROR (reliability case #19: flagged '
+                                 'before 300 ms; above the 200 ms of a 5 Hz WiFi scan)',
+                                 unit='s', low=0.05, high=2.0, read_only=True)
+    security_window_s: float = param(1.0, 'a take-off, landing or emergency toggle in navdata '
+                                     'counts as commanded up to this long after the bridge last '
+                                     'sent the matching REF (docs/bridge.md, Uncommanded state)',
+                                     unit='s', low=0.2, high=5.0, read_only=True)
 
     def __post_init__(self) -> None:
         try:
@@ -114,6 +156,8 @@ class BridgeConfig:
         if not self.tick_s < self.hover_timeout_s < self.land_timeout_s:
             raise ConfigError('need tick_s < hover_timeout_s < land_timeout_s',
                               key='hover_timeout_s')
+        if not self.navdata_gap_s < self.session_timeout_s:
+            raise ConfigError('need navdata_gap_s < session_timeout_s', key='navdata_gap_s')
 
     def limits(self) -> VehicleLimits:
         return VehicleLimits(self.euler_angle_max, self.control_vz_max, self.control_yaw)
@@ -133,7 +177,7 @@ class BridgeConfig:
                 hover_timeout_s=self.hover_timeout_s, land_timeout_s=self.land_timeout_s,
                 retrigger_s=self.retrigger_s, session_timeout_s=self.session_timeout_s,
                 configs=tuple(configs), navdata_demo=self.navdata_demo, video=self.video,
-                tick_nice=self.tick_nice)
+                tick_nice=self.tick_nice, transition_window_s=self.security_window_s)
         except LinkConfigError as err:
             raise ConfigError(str(err), key='drone_ip') from None
 
@@ -194,7 +238,9 @@ class BridgeNode(Node):
         self.locks = BridgeLocks(c.run_dir, link_config.drone_ip, c.ultrasound_freq,
                                  f'{self.get_fully_qualified_name()}')
         self._last_flight_state: str | None = None
+        self._published_link_state: str | None = None
         self._closing = False
+        self._diag_lock = threading.Lock()  # the timer and the receive thread both publish
         self.invalid_commands = 0
         self.imu_pub = self.create_publisher(Imu, 'imu', qos.SENSOR_OUT)
         self.velocity_pub = self.create_publisher(TwistStamped, 'velocity', qos.SENSOR_OUT)
@@ -215,9 +261,12 @@ class BridgeNode(Node):
                                  qos.COMMAND)
         self.create_subscription(Empty, 'land', lambda _m: self._action('land'), qos.COMMAND)
         self.create_subscription(Empty, 'reset', lambda _m: self._action('reset'), qos.COMMAND)
+        self.create_subscription(Empty, 'security_reset', lambda _m: self._security_reset(),
+                                 qos.COMMAND)
         try:
             self.link = ArdroneLink(link_config, on_navdata=self._on_navdata,
-                                    on_video_frame=self._on_video_frame)
+                                    on_video_frame=self._on_video_frame,
+                                    on_security_alarm=self._on_security_alarm)
         except OSError as err:
             self.locks.release()
             raise ConfigError(f'cannot open the link sockets on {link_config.bind_address}: '
@@ -225,6 +274,10 @@ class BridgeNode(Node):
         self.link.start()
         from rclpy.clock import Clock, ClockType
         self.create_timer(c.diagnostics_period_s, self._publish_diagnostics,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+        # A link-state change goes out at once (case #19: an interruption shows before 300 ms,
+        # whatever diagnostics_period_s is); the check is cheap and reads the link's lock once.
+        self.create_timer(LINK_WATCH_PERIOD_S, self._watch_link,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         local = self.link.local_addresses()
         self.get_logger().info(
@@ -257,7 +310,26 @@ class BridgeNode(Node):
             getattr(self.link, action)()
         self.get_logger().info(action)
 
+    def _security_reset(self) -> None:
+        if not self.link.clear_security_alarm():
+            self.get_logger().warning('security_reset refused: the drone is flying (the SECURITY '
+                                      'alarm is cleared on the ground only)')
+            return
+        self.get_logger().info('security_reset: SECURITY alarm cleared by the operator')
+        self._publish_diagnostics()
+
     # ------------------------------------------------------------------ drone → graph
+    def _on_security_alarm(self, alarm: SecurityAlarm, _rx_time: float) -> None:
+        """Receive thread, right after the offending packet: diagnostics first, then the log."""
+        if self._closing or not self.context.ok():
+            return
+        try:
+            self._publish_diagnostics()
+            self.get_logger().error(f'SECURITY: {alarm.summary}')
+        except Exception:  # noqa: BLE001 - see _on_navdata
+            if self.context.ok():
+                raise
+
     def _on_navdata(self, packet: NavdataPacket, _rx_time: float) -> None:
         if self._closing or not self.context.ok():
             return
@@ -303,14 +375,46 @@ class BridgeNode(Node):
                                                  cam['k'], cam['d']))
         self.image_pub.publish(bm.image_msg(stamp, frame_id, image))
 
+    def _current_link_state(self) -> str:
+        link = self.link
+        with link.lock:
+            now = link.clock()
+            core = link.core
+            age = None if core.last_navdata_at is None else now - core.last_navdata_at
+            return link_state(core.session_started_at is not None, core.link_quality(now), age,
+                              self.config.navdata_gap_s)
+
+    def _watch_link(self) -> None:
+        if self._current_link_state() != self._published_link_state:
+            self._publish_diagnostics()
+
     def _publish_diagnostics(self) -> None:
+        with self._diag_lock:
+            self._publish_diagnostics_locked()
+
+    def _publish_diagnostics_locked(self) -> None:
         status = self.link.status()
         status['invalid_commands'] = self.invalid_commands
         status['drone_ip'] = self.config.drone_ip
         status['ultrasound_freq'] = self.config.ultrasound_freq
-        if not status['connected']:
+        age = status['navdata_age_s']
+        state = link_state(bool(status['connected']), float(status['link_quality']),
+                           None if age is None else float(age), self.config.navdata_gap_s)
+        status['link_state'] = state
+        self._published_link_state = state
+        if status['security_alarm']:
+            # Latched until the operator's security_reset: it outranks every other condition.
+            level, message = conversions.ERROR, (
+                f'SECURITY: {status["security_reason"]} (bits {status["security_bits"] or "-"}, '
+                f'state {status["security_state_word"]}): commanded '
+                f'{status["security_commanded"]}; observed {status["security_observed"]}')
+        elif state == 'lost':
             level, message = conversions.ERROR, 'no navdata from the drone'
-        elif float(status['link_quality']) < 0.5:
+        elif state == 'interrupted':
+            level, message = conversions.ERROR, (
+                f'navdata interrupted for {float(age or 0.0):.2f} s: link degraded (the session '
+                f'is kept until {self.config.session_timeout_s:g} s)')
+        elif state == 'degraded':
             level, message = conversions.WARN, 'navdata degraded'
         elif status['hover_timed_out'] and status['commanded_fly']:
             level, message = conversions.WARN, 'no fresh cmd_vel: hovering'

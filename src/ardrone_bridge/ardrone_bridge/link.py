@@ -31,6 +31,11 @@ Protocol (``/work/shared/reference/ardrone_protocol.md``, "reference §n"; docs/
   counted (``link.foreign_navdata``); undecodable packets are counted by reason
   (``navdata.<reason>``), out-of-order ones (``link.navdata_out_of_order``) too; a lower sequence
   is accepted once after a com-watchdog packet (the drone resets its counter then, §2.3).
+* Uncommanded state (reliability case #23, docs/bridge.md "Uncommanded state (SECURITY alarm)"):
+  every accepted navdata is compared with what the bridge itself sent (REF take-off level, REF
+  emergency pulses, CONFIG) and when; a transition the bridge did not command and the firmware
+  would not make by itself raises a latched :class:`SecurityAlarm` that carries the offending
+  bits. It changes nothing the bridge sends: acting on it is the safety supervisor's job.
 
 Safety guard: a non-loopback ``drone_ip`` is refused unless ``allow_non_loopback`` is true, so no
 test or CI run can send a packet to a real network.
@@ -38,6 +43,7 @@ test or CI run can send a packet to a real network.
 from __future__ import annotations
 
 import collections
+import dataclasses
 import ipaddress
 import math
 import os
@@ -52,7 +58,7 @@ from dataclasses import dataclass, field
 from .at_commands import (CTRL_MODE_ACK, REF_BASE, REF_EMERGENCY_BIT, REF_TAKEOFF_BIT, AtCommand,
                           AtEncoder, Comwdg, Config, Ctrl, Pcmd, Ref, config_value_text)
 from .errors import BridgeProtocolError, DecodeCounters
-from .navdata import DroneState, NavdataPacket, decode_navdata
+from .navdata import ControlState, DroneState, DroneStateFlag, NavdataPacket, decode_navdata
 from .video import ArdroneVideoDecoder, DecodedFrame
 
 __all__ = [
@@ -60,6 +66,9 @@ __all__ = [
     'LinkConfigError',
     'LinkConfig',
     'TickOutput',
+    'SecurityAlarm',
+    'SECURITY_REASONS',
+    'flight_phase',
     'LinkCore',
     'ArdroneLink',
     'video_worker',
@@ -130,6 +139,12 @@ class LinkConfig:
         video_reconnect_s: delay between video connection attempts.
         tick_nice: nice value asked for the tick thread (< 0 = higher priority, needs privilege;
             0 = leave it).
+        transition_window_s: how long after the bridge last sent a REF take-off level, land
+            level or emergency pulse (or a CONFIG) a matching transition in navdata still counts
+            as commanded (1.0 s; docs/bridge.md "Uncommanded state").
+        link_loss_excuse_s: a landing the bridge did not command is the drone's own link-loss
+            landing (no alarm) when no navdata showed the drone hearing the bridge (bit 30
+            clear) for this long (1.0 s; the firmware lands after 2 s without AT traffic).
     """
 
     drone_ip: str
@@ -149,6 +164,8 @@ class LinkConfig:
     video: bool = True
     video_reconnect_s: float = 1.0
     tick_nice: int = -10
+    transition_window_s: float = 1.0
+    link_loss_excuse_s: float = 1.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, 'drone_ip',
@@ -160,7 +177,8 @@ class LinkConfig:
             if isinstance(port, bool) or not isinstance(port, int) or not 1 <= port <= 65535:
                 raise LinkConfigError(f'{name}={port!r} is not a port number')
         for name in ('tick_s', 'hover_timeout_s', 'land_timeout_s', 'retrigger_s',
-                     'session_timeout_s', 'config_ack_timeout_s', 'video_reconnect_s'):
+                     'session_timeout_s', 'config_ack_timeout_s', 'video_reconnect_s',
+                     'transition_window_s', 'link_loss_excuse_s'):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise LinkConfigError(f'{name}={value!r} must be a positive number of seconds')
@@ -190,6 +208,115 @@ class TickOutput:
     datagrams: list[bytes] = field(default_factory=list)
     commands: list[AtCommand] = field(default_factory=list)
     send_trigger: bool = False
+
+
+#: Codes of :attr:`SecurityAlarm.reason`, one per detector rule (docs/bridge.md).
+SECURITY_REASONS = (
+    'uncommanded_takeoff',          # left the ground while the bridge sent "land"
+    'uncommanded_landing',          # started landing while the bridge sent "fly", no own reason
+    'uncommanded_emergency',        # emergency without a bridge bit-8 pulse, not the firmware's
+    'uncommanded_emergency_clear',  # emergency left without a bridge bit-8 pulse
+    'foreign_config',               # config ACK (bit 6) rose without a CONFIG from the bridge
+    'flight_animation',             # TRANS_LOOPING: the bridge never sends control:flight_anim
+)
+
+#: ctrl_state majors of a drone in the air and not landing (reference §3.6).
+_UP_MAJORS = frozenset({ControlState.TRANS_TAKEOFF, ControlState.FLYING, ControlState.HOVERING,
+                        ControlState.TRANS_GOTOFIX, ControlState.TRANS_LOOPING})
+#: Bits set when the firmware raised the emergency itself: the emergency reasons FreeFlight
+#: reads from navdata (cut-out, motors, PIC/ADC watchdog, angles, battery, ultrasound)...
+_FIRMWARE_EMERGENCY_BITS = ('cutout', 'motors_problem', 'adc_watchdog', 'angles_out_of_range',
+                            'vbat_low', 'ultrasound_deaf')
+#: ... and bits whose absence is one (camera: video thread off; PIC version not OK).
+_FIRMWARE_EMERGENCY_MISSING = ('video_thread_on', 'pic_version_ok')
+#: Bits that explain a landing the bridge did not command: the firmware lands by itself on a
+#: low battery, a lost link, an emergency and its causes, a software fault ("land ASAP").
+_SELF_LANDING_BITS = ('vbat_low', 'com_lost', 'software_fault', 'emergency', 'cutout',
+                      'motors_problem', 'angles_out_of_range')
+
+
+_STATE_FIELD_NAMES = tuple(f.name for f in dataclasses.fields(DroneState))
+
+
+def _flag_name(field_name: str) -> str:
+    """SDK-like name of a :class:`DroneState` field (``fly`` → ``FLY``, ``command_ack`` →
+    ``COMMAND``, ``user_emergency_landing`` → ``USER_EL``)."""
+    return DroneStateFlag(1 << _STATE_FIELD_NAMES.index(field_name)).name or field_name
+
+
+def _major_name(major: int | None) -> str:
+    if major is None:
+        return 'unknown'
+    try:
+        return ControlState(major).name
+    except ValueError:
+        return str(major)
+
+
+def flight_phase(state: DroneState, major: int | None, previous: str | None) -> tuple[str, bool]:
+    """The drone's phase from one navdata packet: ``ground``, ``up`` (taking off, hovering,
+    flying) or ``landing``; and whether it is known (from ``ctrl_state``) or inferred.
+
+    Args:
+        state: the state word (bit 0 FLY).
+        major: ``demo.ctrl_state >> 16`` (:class:`~ardrone_bridge.navdata.ControlState`), None
+            without a demo option (bootstrap).
+        previous: the phase of the previous packet (None: none yet).
+    Returns:
+        ``(phase, known)``. FLY = 0 is ``ground`` (known); FLY = 1 without a ctrl_state that says
+        more keeps a previous ``landing`` (a landing drone in bootstrap is still landing), else
+        ``up``, and is marked not known: a landing cannot be told from a hover by that bit alone.
+    """
+    if major is not None:
+        if major == ControlState.TRANS_LANDING:
+            return 'landing', True
+        if major in _UP_MAJORS:
+            return 'up', True
+    if not state.fly:
+        return 'ground', True
+    return ('landing' if previous == 'landing' else 'up'), False
+
+
+@dataclass(frozen=True)
+class SecurityAlarm:
+    """An uncommanded transition seen in navdata (reliability case #23).
+
+    Attributes:
+        reason: one of :data:`SECURITY_REASONS`.
+        bits: SDK names of the offending state bits (``FLY``, ``EMERGENCY``, ``USER_EL``,
+            ``COMMAND``), empty when only ``ctrl_state`` shows it.
+        state_word: the packet's 32-bit state word.
+        ctrl_state: the packet's ``demo.ctrl_state`` (major << 16 | minor), None without demo.
+        commanded: what the bridge had sent, e.g. ``land (REF bit 9 clear) since 12.340 s``.
+        observed: what the drone did, e.g. ``ground -> up (ctrl_state TRANS_TAKEOFF/0, FLY=1)``.
+        time: steady-clock receive time of the offending packet [s].
+        sequence: its navdata sequence number.
+    """
+
+    reason: str
+    bits: tuple[str, ...]
+    state_word: int
+    ctrl_state: int | None
+    commanded: str
+    observed: str
+    time: float
+    sequence: int
+
+    @property
+    def ctrl_state_text(self) -> str:
+        """``MAJOR/minor`` (``TRANS_TAKEOFF/0``), or empty without demo."""
+        if self.ctrl_state is None:
+            return ''
+        return f'{_major_name(self.ctrl_state >> 16)}/{self.ctrl_state & 0xFFFF}'
+
+    @property
+    def summary(self) -> str:
+        """One line for logs and the diagnostics message."""
+        bits = '|'.join(self.bits) or '-'
+        return (f'{self.reason}: state 0x{self.state_word:08X} bits {bits}'
+                f'{" ctrl_state " + self.ctrl_state_text if self.ctrl_state is not None else ""};'
+                f' commanded {self.commanded}; observed {self.observed}; navdata seq '
+                f'{self.sequence} at {self.time:.3f} s')
 
 
 class _ConfigStep:
@@ -232,6 +359,22 @@ class LinkCore:
         self._rx_times: collections.deque[float] = collections.deque()
         self.events: collections.Counter[str] = collections.Counter()
         self.last_event: dict[str, float] = {}
+        # Uncommanded-state detector (case #23): what the bridge sent and when [steady s] ...
+        self._ref_takeoff_at: float | None = None  # last REF with bit 9 set
+        self._ref_land_at: float | None = None  # last REF with bit 9 clear
+        self._ref_emergency_at: float | None = None  # last REF with bit 8 (emergency toggle)
+        self._config_sent_at: float | None = None  # last CONFIG of the handshake
+        # ... and what the drone showed
+        self._phase: tuple[str, bool] | None = None  # flight_phase() of the last packet
+        self._major: int | None = None  # its ctrl_state major
+        self._drone_heard_at: float | None = None  # last packet with bit 30 clear (heard us)
+        self._prev_rx_at: float | None = None  # receive time of the last accepted packet
+        self._session_ack: bool | None = None  # bit 6 of the last packet of this session
+        #: the latched alarm (None: none since the last operator reset)
+        self.security_alarm: SecurityAlarm | None = None
+        #: the latest detection (latched or not) and the number of detections
+        self.last_security: SecurityAlarm | None = None
+        self.security_alarms = 0
         self._new_session(None)
 
     # ------------------------------------------------------------------ inputs from the graph
@@ -275,6 +418,20 @@ class LinkCore:
         self._event('reset', now)
         return True
 
+    def clear_security_alarm(self, now: float) -> bool:
+        """Operator reset of the latched SECURITY alarm, only on the ground. Returns False (and
+        counts ``security_reset_refused_in_flight``) while flying or commanded to fly; True
+        otherwise (also when no alarm was latched). The detection count is kept."""
+        flying = bool(self.commanded_fly) or (self.drone_state is not None and
+                                              self.drone_state.fly)
+        if flying:
+            self._event('security_reset_refused_in_flight', now)
+            return False
+        if self.security_alarm is not None:
+            self.security_alarm = None
+            self._event('security_reset', now)
+        return True
+
     # ------------------------------------------------------------------ the tick
     def tick(self, now: float) -> TickOutput:
         """Everything to send at time ``now`` (call every ``tick_s``)."""
@@ -305,10 +462,18 @@ class LinkCore:
                 value |= REF_EMERGENCY_BIT
             self.emergency_pulse = False
             commands.append(Ref(value))
+            if value & REF_TAKEOFF_BIT:
+                self._ref_takeoff_at = now
+            else:
+                self._ref_land_at = now
+            if value & REF_EMERGENCY_BIT:
+                self._ref_emergency_at = now
         commands.append(self.pcmd if not self.hover_timed_out else Pcmd.hover())
         handshake = self._handshake_command(now)
         if handshake is not None:
             commands.append(handshake)
+            if isinstance(handshake, Config):
+                self._config_sent_at = now
         out.commands = commands
         out.datagrams = self.encoder.encode_batch(commands)
         self.counters.increment('link.at_datagrams', len(out.datagrams))
@@ -386,6 +551,11 @@ class LinkCore:
             self._seq_reset_allowed = True
         if state.emergency and (self.drone_state is None or not self.drone_state.emergency):
             self._event('drone_emergency', now)
+        # Before the handshake advances: a CONFIG of ours still waiting for its ACK explains one.
+        self._check_uncommanded(packet, now)
+        self._session_ack = state.command_ack
+        if not (state.com_watchdog or state.navdata_bootstrap or state.com_lost):
+            self._drone_heard_at = now
         self._advance_handshake(state)
         self.drone_state = state
         self.last_packet = packet
@@ -410,6 +580,111 @@ class LinkCore:
             if self._configs and state.command_ack:
                 self._configs[0].phase = 'clear_ack'
 
+    # ------------------------------------------------------------------ uncommanded state (#23)
+    def _recent(self, sent_at: float | None, now: float) -> bool:
+        """Was ``sent_at`` early enough before the transition to explain it? The transition
+        happened somewhere after the previous accepted packet (a navdata gap hides when), so the
+        window reaches back from that packet's receive time, not from ``now``."""
+        since = now if self._prev_rx_at is None else self._prev_rx_at
+        return sent_at is not None and sent_at >= since - self.config.transition_window_s
+
+    def _ago(self, sent_at: float | None, now: float, what: str) -> str:
+        return f'never a {what}' if sent_at is None else f'last {what} {now - sent_at:.3f} s ago'
+
+    def _check_uncommanded(self, packet: NavdataPacket, now: float) -> None:
+        """Compare one accepted packet with what the bridge sent (docs/bridge.md, "Uncommanded
+        state"). Only transitions count, never levels: a drone still landing seconds after
+        "land" is no news; the first packet the bridge ever sees has nothing to compare with."""
+        c = self.config
+        state = packet.state
+        demo = packet.demo
+        major = demo.control_state if demo is not None else None
+        previous = self.drone_state
+        prev_phase = self._phase
+        prev_major = self._major
+        phase = flight_phase(state, major, prev_phase[0] if prev_phase else None)
+        self._phase = phase
+        self._major = major
+        findings: list[tuple[str, tuple[str, ...], str, str]] = []
+        ctrl = '' if demo is None else f'ctrl_state {_major_name(major)}/{demo.control_minor}, '
+        if previous is not None and prev_phase is not None:
+            moved = f'{prev_phase[0]} -> {phase[0]} ({ctrl}FLY={int(state.fly)})'
+            # 1. Left the ground (or stopped landing) while the bridge sent "land".
+            took_off = (prev_phase[0] == 'ground' and phase[0] in ('up', 'landing')) or (
+                prev_phase[0] == 'landing' and phase[0] == 'up')
+            if took_off and not self._recent(self._ref_takeoff_at, now):
+                findings.append(('uncommanded_takeoff', ('FLY',) if state.fly else (),
+                                 'land (REF bit 9 clear; ' +
+                                 self._ago(self._ref_takeoff_at, now, 'take-off REF') + ')',
+                                 moved))
+            # 2. Started landing while the bridge sent "fly", with no reason of its own. A
+            #    phase inferred from FLY alone may have been a landing already: no verdict.
+            landed = prev_phase == ('up', True) and phase[0] in ('landing', 'ground')
+            if landed and not self._recent(self._ref_land_at, now):
+                reasons = [b for b in _SELF_LANDING_BITS
+                           if getattr(state, b) or getattr(previous, b)]
+                deaf = (self._drone_heard_at is None
+                        or now - self._drone_heard_at >= c.link_loss_excuse_s)
+                if reasons or deaf:
+                    self._event('drone_own_landing', now)
+                else:
+                    findings.append(('uncommanded_landing', ('FLY',),
+                                     'fly (REF bit 9 set; ' +
+                                     self._ago(self._ref_land_at, now, 'land REF') + ')',
+                                     moved + '; no VBAT_LOW, COM_LOST, emergency or fault bit, '
+                                     'drone heard the bridge '
+                                     f'{now - self._drone_heard_at:.3f} s ago'))
+            # 3. Emergency toggled without a bridge bit-8 pulse (the bridge never sends one in
+            #    flight). The firmware's own emergencies carry a reason bit; USER_EL says a REF.
+            if state.emergency != previous.emergency and not self._recent(
+                    self._ref_emergency_at, now):
+                pulse = self._ago(self._ref_emergency_at, now, 'emergency pulse')
+                if not state.emergency:
+                    findings.append(('uncommanded_emergency_clear', ('EMERGENCY',),
+                                     f'no emergency toggle ({pulse})', 'emergency cleared'))
+                else:
+                    causes = [_flag_name(b) for b in _FIRMWARE_EMERGENCY_BITS
+                              if getattr(state, b)]
+                    causes += [f'!{_flag_name(b)}' for b in _FIRMWARE_EMERGENCY_MISSING
+                               if not getattr(state, b)]
+                    if state.user_emergency_landing or not causes:
+                        findings.append((
+                            'uncommanded_emergency',
+                            ('EMERGENCY', 'USER_EL') if state.user_emergency_landing else
+                            ('EMERGENCY',), f'no emergency toggle ({pulse})',
+                            'emergency set' + (' by a user REF (USER_EL)'
+                                               if state.user_emergency_landing
+                                               else ' with no firmware reason bit') +
+                            f' while {prev_phase[0]}'))
+                    else:
+                        self._event('drone_own_emergency', now)
+        # 4. The config ACK rose with no CONFIG of ours outstanding: someone else sent one.
+        if self._session_ack is False and state.command_ack and not any(
+                step.phase == 'wait_ack' for step in self._configs) and not self._recent(
+                    self._config_sent_at, now):
+            findings.append(('foreign_config', ('COMMAND',),
+                             'no CONFIG outstanding (' +
+                             self._ago(self._config_sent_at, now, 'CONFIG') + ')',
+                             'config ACK bit 6 set'))
+        # 5. A flip: only a control:flight_anim CONFIG starts one, and the bridge sends none.
+        if (major == ControlState.TRANS_LOOPING and prev_major != ControlState.TRANS_LOOPING
+                and not any(k == 'control:flight_anim' for k, _ in c.configs)):
+            findings.append(('flight_animation', (), 'no control:flight_anim',
+                             f'ctrl_state {_major_name(major)}'))
+        self._prev_rx_at = now
+        for reason, bits, commanded, observed in findings:
+            self._raise(SecurityAlarm(reason, bits, state.to_word(),
+                                      None if demo is None else int(demo.ctrl_state),
+                                      commanded, observed, now, packet.sequence))
+
+    def _raise(self, alarm: SecurityAlarm) -> None:
+        self.security_alarms += 1
+        self.last_security = alarm
+        self.counters.increment(f'security.{alarm.reason}')
+        self._event('security_alarm', alarm.time)
+        if self.security_alarm is None:
+            self.security_alarm = alarm  # latched: the first one is kept until the reset
+
     # ------------------------------------------------------------------ state
     def _new_session(self, now: float | None) -> None:
         self.encoder.reset()
@@ -420,6 +695,7 @@ class LinkCore:
         self._navdata_seq = None
         self._seq_reset_allowed = False
         self._comwdg_pending = False
+        self._session_ack = None  # an ACK in the first packet of a session is no edge
         self._rx_times.clear()
         self._configs = collections.deque(_ConfigStep(Config(k, v)) for k, v in self.config.configs)
 
@@ -437,8 +713,39 @@ class LinkCore:
         recent = [t for t in self._rx_times if now - t <= 1.0]
         return min(1.0, len(recent) / self.config.expected_navdata_hz)
 
+    def security_status(self) -> dict[str, object]:
+        """The latched SECURITY alarm as diagnostics values (empty strings / None: no alarm)."""
+        a = self.security_alarm
+        return {
+            'security_alarm': a is not None,
+            'security_reason': '' if a is None else a.reason,
+            'security_bits': '' if a is None else '|'.join(a.bits),
+            'security_state_word': '' if a is None else f'0x{a.state_word:08X}',
+            'security_ctrl_state': '' if a is None else a.ctrl_state_text,
+            'security_commanded': '' if a is None else a.commanded,
+            'security_observed': '' if a is None else a.observed,
+            'security_time_s': None if a is None else round(a.time, 3),
+            'security_sequence': None if a is None else a.sequence,
+            'security_alarms': self.security_alarms,
+        }
+
+    def state_bits(self) -> dict[str, object]:
+        """Fault bits of the last accepted navdata (None before the first one): what the safety
+        supervisor reads for reliability case #20."""
+        s = self.drone_state
+        bits = {'state.emergency': 'emergency', 'state.cutout': 'cutout',
+                'state.angles_out_of_range': 'angles_out_of_range',
+                'state.motors_fault': 'motors_problem', 'state.vbat_low': 'vbat_low',
+                'state.software_fault': 'software_fault', 'state.com_lost': 'com_lost',
+                'state.user_el': 'user_emergency_landing'}
+        out: dict[str, object] = {k: None if s is None else bool(getattr(s, f))
+                                  for k, f in bits.items()}
+        out['state.word'] = None if s is None else f'0x{s.to_word():08X}'
+        return out
+
     def status(self, now: float) -> dict[str, object]:
-        """Snapshot for diagnostics: session, timers, counters and events."""
+        """Snapshot for diagnostics: session, timers, security alarm, state bits, counters and
+        events."""
         age = None if self.last_navdata_at is None else now - self.last_navdata_at
         cmd_age = None if self.last_command_at is None else now - self.last_command_at
         out: dict[str, object] = {
@@ -452,6 +759,8 @@ class LinkCore:
             'hover_timed_out': self.hover_timed_out,
             'next_seq': self.encoder.next_seq,
         }
+        out.update(self.security_status())
+        out.update(self.state_bits())
         out.update(self.counters.snapshot())
         out.update({f'event.{k}': v for k, v in sorted(self.events.items())})
         return out
@@ -467,18 +776,24 @@ class ArdroneLink:
         on_video_frame: called with ``(frame, receive_time)`` for every decoded image (video
             thread).
         clock: steady clock [s] (``time.monotonic``); tests may pass their own.
+        on_security_alarm: called with ``(alarm, receive_time)`` when a SECURITY alarm is
+            latched (receive thread, right after the offending packet and before
+            ``on_navdata``: the alarm goes out first).
     """
 
     def __init__(self, config: LinkConfig,
                  on_navdata: Callable[[NavdataPacket, float], None] | None = None,
                  on_video_frame: Callable[[DecodedFrame, float], None] | None = None,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 clock: Callable[[], float] = time.monotonic,
+                 on_security_alarm: Callable[[SecurityAlarm, float], None] | None = None,
+                 ) -> None:
         self.config = config
         self.clock = clock
         self.counters = DecodeCounters()
         self.core = LinkCore(config, self.counters)
         self.on_navdata = on_navdata
         self.on_video_frame = on_video_frame
+        self.on_security_alarm = on_security_alarm
         self.lock = threading.Lock()
         self._stop = threading.Event()
         self._threads: list[threading.Thread] = []
@@ -550,6 +865,10 @@ class ArdroneLink:
         with self.lock:
             return self.core.reset(self.clock())
 
+    def clear_security_alarm(self) -> bool:
+        with self.lock:
+            return self.core.clear_security_alarm(self.clock())
+
     def status(self) -> dict[str, object]:
         with self.lock:
             out = self.core.status(self.clock())
@@ -615,7 +934,11 @@ class ArdroneLink:
                 continue
             now = self.clock()
             with self.lock:
+                latched = self.core.security_alarm
                 packet = self.core.on_navdata(data, source, now)
+                raised = self.core.security_alarm
+            if raised is not None and raised is not latched and self.on_security_alarm:
+                self.on_security_alarm(raised, now)
             if packet is not None and self.on_navdata is not None:
                 self.on_navdata(packet, now)
 

@@ -13,6 +13,7 @@ from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.time import Time
 
+from collab_uav_common.errors import ConfigError
 from collab_uav_common.params import param
 from collab_uav_common.ros import conversions, qos
 from collab_uav_control.controllers import HOVER, clamp_command
@@ -25,7 +26,9 @@ class ControllerConfig:
 
     control_period_s: float = param(0.065, 'control period (paper: 0.065 s)', unit='s',
                                     low=0.005, high=1.0, read_only=True)
-    input_timeout_s: float = param(0.5, 'state older than this (steady clock) gives hover',
+    # 0.4 s: hover must be on the wire <= 0.5 s after the state stops (reliability case 18), and
+    # the check runs every WATCHDOG_PERIOD_S, so 0.4 + 0.02 + delivery stays inside the bound.
+    input_timeout_s: float = param(0.4, 'state older than this (steady clock) gives hover',
                                    unit='s', low=0.01, high=10.0)
     mocap_velocity_tau_s: float = param(0.1, 'low-pass on motion-capture velocities', unit='s',
                                         low=0.0, high=5.0)
@@ -34,6 +37,25 @@ class ControllerConfig:
     lqr_file: str = param('', 'LQR weights YAML (empty: the packaged one)', read_only=True)
     diagnostics_period_s: float = param(1.0, 'diagnostics period', unit='s', low=0.05,
                                         high=60.0)
+    # Reliability case 16. 0 (the library default) requests none, so a third-party publisher
+    # (a motion-capture driver) that offers no deadline still matches; the packaged params
+    # files ask for one, because every publisher of the project's graph offers
+    # qos.OFFERED_DEADLINE_S.
+    input_deadline_s: float = param(0.0, 'DDS deadline requested on the state inputs; a miss '
+                                    'marks the input stale at once (0: none; every publisher '
+                                    'must then offer a deadline <= it)', unit='s', low=0.0,
+                                    high=10.0, read_only=True)
+
+    def __post_init__(self) -> None:
+        if 0.0 < self.input_deadline_s < qos.OFFERED_DEADLINE_S:
+            raise ConfigError(f'{self.input_deadline_s} s is below the {qos.OFFERED_DEADLINE_S} '
+                              f's deadline the publishers offer: no publisher would match',
+                              key='input_deadline_s')
+
+
+# The watchdog checks staleness this often (steady clock), finer than the control period, so the
+# hover follows the input timeout within 20 ms instead of within one 65 ms period.
+WATCHDOG_PERIOD_S = 0.02
 
 
 class ControllerNode(Node):
@@ -57,7 +79,7 @@ class ControllerNode(Node):
         clock_fn = steady_clock or (lambda: self._steady.now().nanoseconds * 1e-9)
         self.guard = InputGuard(state_inputs, input_timeout_s, clock=clock_fn)
         self.control_period_s = control_period_s
-        self.cmd_pub = self.create_publisher(TwistStamped, 'cmd_vel', qos.COMMAND)
+        self.cmd_pub = self.create_publisher(TwistStamped, 'cmd_vel', qos.COMMAND_STREAM)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', qos.STATE)
         self.commands_published = 0
         self.hover_commands = 0
@@ -68,23 +90,44 @@ class ControllerNode(Node):
         # The safety supervisor's coordinated action for the formation (none, hold, land_both).
         self.safety_action = 'none'
         self.qos_incompatible: dict[str, int] = {}
+        self.deadline_missed: dict[str, int] = {}
         self.subscribe(String, '/safety/action', self._on_safety_action, qos.LATCHED)
-        self.create_timer(control_period_s, self._watchdog, clock=self._steady)
+        self._clock_fn = clock_fn
+        self._last_hover_s: float | None = None
+        self.create_timer(min(WATCHDOG_PERIOD_S, control_period_s), self._watchdog,
+                          clock=self._steady)
         self.create_timer(diagnostics_period_s, self.publish_diagnostics, clock=self._steady)
 
-    def subscribe(self, msg_type, topic: str, callback, qos_profile):
+    def subscribe(self, msg_type, topic: str, callback, qos_profile, guard_input: str = ''):
         """create_subscription with an incompatible-QoS handler: a publisher whose QoS cannot
         reach us (e.g. best effort to our reliable command input) is silent without one; here it
-        is an ERROR in /diagnostics at once (reliability case 16)."""
+        is an ERROR in /diagnostics at once (reliability case 16).
+
+        ``guard_input``: the state input this topic feeds. With ``input_deadline_s`` > 0 the
+        subscription requests that DDS deadline, and a missed deadline marks the input stale at
+        once (hover), without waiting for the steady-clock watchdog's next check.
+        """
+        deadline_s = getattr(self.config, 'input_deadline_s', 0.0) if guard_input else 0.0
+        if deadline_s > 0.0:
+            qos_profile = qos.requesting_deadline(qos_profile, deadline_s)
         def incompatible(event, topic=topic) -> None:
             self.qos_incompatible[topic] = self.qos_incompatible.get(topic, 0) + 1
             self.get_logger().error(f'incompatible QoS on {topic}: a publisher cannot reach this '
                                     f'subscription (policy {event.last_policy_kind})',
                                     throttle_duration_sec=5.0)
             self.publish_diagnostics()
+        def missed(_event, topic=topic, name=guard_input) -> None:
+            # Fires ``deadline_s`` after the last sample (DDS timer, wall clock): silent
+            # without a callback, which is why every watched input registers this one.
+            self.deadline_missed[topic] = self.deadline_missed.get(topic, 0) + 1
+            self.guard.mark_stale(name)
+            self._watchdog()
+
         return self.create_subscription(
             msg_type, topic, callback, qos_profile,
-            event_callbacks=SubscriptionEventCallbacks(incompatible_qos=incompatible))
+            event_callbacks=SubscriptionEventCallbacks(
+                incompatible_qos=incompatible,
+                deadline=missed if deadline_s > 0.0 else None))
 
     def _on_safety_action(self, msg: String) -> None:
         action = msg.data.strip()
@@ -138,8 +181,14 @@ class ControllerNode(Node):
         # Hover replaces a command that was on the wire; before the first command there is
         # nothing to replace (and a lockstep simulator must only see commands computed from its
         # state), so the watchdog starts once the controller has commanded.
-        if reasons and self.commands_published > 0:
+        # While stale, hover goes out at once and then once per control period (the rate the
+        # drone link expects), not at the watchdog's own rate.
+        now = self._clock_fn()
+        due = (not self._was_hovering_for or self._last_hover_s is None
+               or now - self._last_hover_s >= self.control_period_s - 1e-6)
+        if reasons and self.commands_published > 0 and due:
             self.hover_commands += 1
+            self._last_hover_s = now
             self.publish_command(HOVER)
             core = getattr(self, 'core', None)
             if core is not None:  # the model's rate states need the command actually applied
@@ -164,6 +213,8 @@ class ControllerNode(Node):
             values[f'rejected_{name}'] = count
         for topic, count in self.qos_incompatible.items():
             values[f'qos_incompatible {topic}'] = count
+        for topic, count in self.deadline_missed.items():
+            values[f'deadline_missed {topic}'] = count
         for name in self.guard.rejected:
             age = self.guard.age_s(name)
             values[f'age_{name}_s'] = 'never' if age is None else f'{age:.3f}'

@@ -41,6 +41,7 @@ class FrontAutopilotConfig(ControllerConfig):
     yaw_gain: float = param(1.0, 'yaw proportional gain', unit='1/rad', low=0.0, high=20.0)
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         if len(self.reference_filter_tau_s) != 4:
             raise ConfigError('needs 4 values (x, y, z, yaw)', key='reference_filter_tau_s')
 
@@ -66,10 +67,10 @@ class FrontAutopilotNode(ControllerNode):
         self._differentiator = PoseDifferentiator(self.config.mocap_velocity_tau_s)
         self.subscribe(PoseStamped, 'reference', self._on_reference, qos.COMMAND)
         if self.config.state_source == 'odom':
-            self.subscribe(Odometry, 'odom', self._on_odom, qos.STATE)
+            self.subscribe(Odometry, 'odom', self._on_odom, qos.STATE, guard_input='state')
         else:
             self.subscribe(PoseStamped, self.config.mocap_topic, self._on_mocap,
-                                     qos.SENSOR_IN)
+                           qos.SENSOR_IN, guard_input='state')
         self.get_logger().info(
             f'front autopilot: state from {self.config.state_source}, gains x={gains.x.round(4)} '
             f'y={gains.y.round(4)} z={gains.z.round(4)} yaw={gains.yaw}')

@@ -29,6 +29,10 @@ class InputGuard:
         """Count an invalid (non-finite or malformed) sample of ``name``; it does not refresh it."""
         self.rejected[name] += 1
 
+    def mark_stale(self, name: str) -> None:
+        """Treat ``name`` as stale now (its DDS deadline was missed), until its next sample."""
+        self._last[name] = -float('inf')
+
     def stale_inputs(self) -> list[str]:
         """Inputs never received, or not received within the timeout."""
         now = self.clock()

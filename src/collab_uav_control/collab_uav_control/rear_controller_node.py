@@ -57,6 +57,7 @@ class RearControllerConfig(ControllerConfig):
                                     unit='s', low=0.0, high=1.0)
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         if len(self.relative_reference_m) != 3:
             raise ConfigError('needs 3 values (x, y, z)', key='relative_reference_m')
         if len(self.reference_filter_tau_s) != 3:
@@ -90,19 +91,22 @@ class RearControllerNode(ControllerNode):
             self._poses: dict[int, tuple[np.ndarray, object]] = {}
             self._imu: tuple[np.ndarray, np.ndarray] | None = None
             self.subscribe(PoseWithCovarianceStamped, 'relative_pose',
-                                     self._on_relative_pose, qos.STATE)
+                           self._on_relative_pose, qos.STATE, guard_input='relative_pose')
             self.subscribe(TwistWithCovarianceStamped, 'relative_velocity',
-                                     self._on_relative_velocity, qos.STATE)
-            self.subscribe(Imu, 'imu', self._on_imu, qos.SENSOR_IN)
+                           self._on_relative_velocity, qos.STATE,
+                           guard_input='relative_velocity')
+            self.subscribe(Imu, 'imu', self._on_imu, qos.SENSOR_IN, guard_input='imu')
         else:
             self._front = PoseDifferentiator(self.config.mocap_velocity_tau_s)
             self._rear = PoseDifferentiator(self.config.mocap_velocity_tau_s)
             self._front_sample: tuple[float, np.ndarray, np.ndarray] | None = None
             self._rear_sample: tuple[float, np.ndarray, np.ndarray] | None = None
             self.subscribe(PoseStamped, self.config.front_mocap_topic,
-                                     lambda m: self._on_mocap(m, 'front'), qos.SENSOR_IN)
+                           lambda m: self._on_mocap(m, 'front'), qos.SENSOR_IN,
+                           guard_input='front_mocap')
             self.subscribe(PoseStamped, self.config.rear_mocap_topic,
-                                     lambda m: self._on_mocap(m, 'rear'), qos.SENSOR_IN)
+                           lambda m: self._on_mocap(m, 'rear'), qos.SENSOR_IN,
+                           guard_input='rear_mocap')
         self.get_logger().info(
             f'rear controller: relative state from {self.config.state_source}, gains '
             f'x={gains.x.round(4)} y={gains.y.round(4)} z={gains.z.round(4)} yaw={gains.yaw}')

@@ -21,7 +21,9 @@ estimator      relative estimator DEGRADED (or silent)     hold; land after T_lo
 partner        a partner stream older than 1 s or stamped  hold; land after               no
                more than 50 ms in the future               ``partner_land_after_s``
 liveliness     a required node's heartbeat (diagnostics)   hold; land after 2 s           no
-               older than ``heartbeat_timeout_s``
+               older than ``heartbeat_timeout_s``, or the
+               DDS liveliness lease of a watched command
+               stream lost (its process is gone)
 battery        below 20 % (warn) / below 10 % (critical)   land (via hold) / land now     no / yes
 emergency      emergency, cut-out, angles-out-of-range or  hold, land 0.3 s later         yes
                motor-fault bit (or flight state
@@ -31,6 +33,8 @@ separation     centre distance < d_min or > d_max          hold; land after 1 s 
 geofence       a UAV outside the room box                  hold; land after 3 s outside   no
 tilt           measured tilt > 75 deg, or tilt error       as emergency                   yes
                > 20 deg for 0.5 s
+security       the bridge's SECURITY alarm: a drone state  as emergency                   yes
+               change nobody commanded (case 23)
 =============  ==========================================  =============================  ========
 
 Escalation: a hold is never delayed. An acting condition clears only after ``recovery_s`` of
@@ -68,7 +72,7 @@ LINK_STATES = ('ok', 'degraded', 'lost', 'unknown')
 VEHICLES = ('front', 'rear')
 
 CHECKS = ('estimator', 'partner', 'liveliness', 'battery', 'emergency', 'link', 'separation',
-          'geofence', 'tilt')
+          'geofence', 'tilt', 'security')
 
 
 class SafetyInputError(ValueError):
@@ -85,6 +89,8 @@ class SafetyConfig:
     liveliness_enabled: bool = param(True, 'act on missing heartbeats of required nodes')
     battery_enabled: bool = param(True, 'act on low battery of either drone')
     emergency_enabled: bool = param(True, 'act on emergency / cut-out / angle / motor bits')
+    security_enabled: bool = param(True, 'act on a bridge SECURITY alarm (a drone state change '
+                                   'nobody commanded, case 23)')
     link_enabled: bool = param(True, 'act on a degraded or lost drone link')
     separation_enabled: bool = param(True, 'act on an unsafe separation between the UAVs')
     geofence_enabled: bool = param(True, 'act on a UAV outside the room box')
@@ -117,6 +123,10 @@ class SafetyConfig:
     heartbeat_timeout_s: float = param(2.5, 'a required node silent this long is lost (its '
                                        'diagnostics period is 1 s)', unit='s', low=0.05,
                                        high=60.0)
+    liveliness_topics: list[str] = param(
+        ['/front/cmd_vel', '/rear/cmd_vel'],
+        'command streams whose DDS liveliness lease is watched: every writer lost = its node '
+        'crashed (reacts in about one 0.3 s lease, not a heartbeat timeout)')
     node_lost_land_after_s: float = param(2.0, 'a required node lost this long gives a land',
                                           unit='s', low=0.0, high=600.0)
     # --- battery (case 21)
@@ -180,7 +190,8 @@ class DroneInputs:
     'unknown' (no bridge, e.g. in simulation); position_m: centre position (x, y, z) in ``map``
     [m] and position_age_s its age [s], None if unknown; tilt_rad: measured tilt (angle between the
     body z axis and the world z axis) [rad]; tilt_error_rad: |commanded − measured| roll/pitch
-    tilt [rad]; None when unknown.
+    tilt [rad]; None when unknown; security_alarm: the bridge's SECURITY alarm (an uncommanded
+    state change: what it saw, with the state bits), None when there is none.
     """
 
     flight_state: str | None = None
@@ -191,6 +202,7 @@ class DroneInputs:
     position_age_s: float | None = None
     tilt_rad: float | None = None
     tilt_error_rad: float | None = None
+    security_alarm: str | None = None
 
     def __post_init__(self) -> None:
         if self.link not in LINK_STATES:
@@ -208,9 +220,13 @@ class SafetyInputs:
     """Everything the supervisor looks at, at one instant.
 
     estimator_degraded: the relative estimator's DEGRADED flag (None: never heard);
-    estimator_age_s: age of its last diagnostics [s]; partner_ages_s: age [s] of each partner
+    estimator_age_s: age of its last diagnostics [s]; estimator_ever_ok: whether it has ever
+    reported a healthy estimate (False: it is still waiting for its first camera fix, which the
+    startup grace covers like an input never received; None: unknown, taken as True); partner_ages_s: age [s] of each partner
     stream by name (None: never received; negative: stamped in the future);
     heartbeat_ages_s: age [s] of the last heartbeat of each required node by its configured name;
+    writers_lost: the watched command streams (``liveliness_topics``) whose writers were alive
+    and have all lost their liveliness lease;
     separation_m: 3-D distance between the UAV centres [m] and separation_age_s its age [s].
     """
 
@@ -218,8 +234,10 @@ class SafetyInputs:
     rear: DroneInputs = DroneInputs()
     estimator_degraded: bool | None = None
     estimator_age_s: float | None = None
+    estimator_ever_ok: bool | None = None
     partner_ages_s: Mapping[str, float | None] = field(default_factory=dict)
     heartbeat_ages_s: Mapping[str, float | None] = field(default_factory=dict)
+    writers_lost: frozenset[str] = frozenset()
     separation_m: float | None = None
     separation_age_s: float | None = None
 
@@ -405,6 +423,12 @@ class SafetySupervisor:
                 out += self._battery(name, drone)
             if c.emergency_enabled:
                 out += self._emergency(name, drone)
+            if c.security_enabled and drone.security_alarm:
+                # Someone else commands this drone (case 23): the partner holds at once and both
+                # land, as for an emergency; the carried load makes one drone's fate both's.
+                out.append(_Condition(f'security:{name}', 'security',
+                                      f'security: {name} {drone.security_alarm}',
+                                      c.emergency_land_after_s, critical=True))
             if c.link_enabled:
                 out += self._link(name, drone)
             if c.geofence_enabled:
@@ -424,6 +448,10 @@ class SafetySupervisor:
             reason = 'estimator: no diagnostics'
         elif age > c.estimator_timeout_s:
             reason = f'estimator: diagnostics {age:.2f} s old'
+        elif inputs.estimator_degraded and inputs.estimator_ever_ok is False:
+            if grace:
+                return []  # not lost: it has not found the target yet
+            reason = 'estimator: no camera fix yet'
         elif inputs.estimator_degraded:
             reason = 'estimator: DEGRADED'
         else:
@@ -464,6 +492,11 @@ class SafetySupervisor:
                 continue
             out.append(_Condition(f'liveliness:{name}', 'liveliness', reason,
                                   c.node_lost_land_after_s))
+        for topic in c.liveliness_topics:
+            if topic in inputs.writers_lost:
+                out.append(_Condition(f'liveliness:{topic}', 'liveliness',
+                                      f'liveliness: the writer of {topic} lost its lease '
+                                      f'(its process is gone)', c.node_lost_land_after_s))
         return out
 
     def _battery(self, name: str, drone: DroneInputs) -> list[_Condition]:

@@ -19,7 +19,8 @@ Subscribes:
     ``lost`` when ``connected`` is ``False`` or the level is ERROR or STALE, ``degraded`` when
     ``link_quality`` < ``link_degraded_quality``, else ``ok``; state bits from the values
     ``state.emergency``, ``state.cutout``, ``state.angles_out_of_range``, ``state.motors_fault``
-    (``True``/``1``) when the bridge reports them;
+    (``True``/``1``) when the bridge reports them; its SECURITY alarm from ``security_alarm``
+    (``True``), with ``security_reason`` and ``security_bits`` for the log;
 
 - poses: ``pose_source: mocap``: ``/mocap/front/pose`` and ``/mocap/rear/pose`` (PoseStamped,
   ``map``): positions, tilt, separation and the partner streams ``front_pose``/``rear_pose``;
@@ -27,6 +28,11 @@ Subscribes:
   ``/rear/relative_pose`` (PoseWithCovarianceStamped, rear body-yaw frame) for the separation
   (its norm); partner streams ``front_odom`` and ``rear_relative_pose``;
 - ``/front/cmd_vel``, ``/rear/cmd_vel`` (TwistStamped): commanded tilt, for the tilt error;
+- every topic of ``liveliness_topics`` again, through a second subscription that requests a DDS
+  liveliness lease (``qos.LIVELINESS_WATCH``): when every writer of a stream that had one loses
+  its lease (the controller's process died), the liveliness check acts at once (case 17). The
+  topic's type comes from its last name: ``cmd_vel`` (TwistStamped), ``relative_pose`` /
+  ``target_pose`` (PoseWithCovarianceStamped), ``odom`` (Odometry);
 - ``/safety/reset`` (std_msgs/Empty): clears a latched land once both drones are on the ground.
 
 Publishes:
@@ -52,6 +58,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, TwistStamped
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from sensor_msgs.msg import BatteryState
 from std_msgs.msg import Empty, String
@@ -96,6 +103,15 @@ class SafetySupervisorNodeConfig(SafetyConfig):
         for key in ('estimator_diagnostic', 'front_bridge_diagnostic', 'rear_bridge_diagnostic'):
             if not getattr(self, key):
                 raise ConfigError('an empty name would match every node', key=key)
+        for topic in self.liveliness_topics:
+            if topic.rsplit('/', 1)[-1] not in WATCHED_TYPES:
+                raise ConfigError(f'{topic!r}: a watched stream must end in one of '
+                                  f'{sorted(WATCHED_TYPES)}', key='liveliness_topics')
+
+
+#: Message type of a watched stream, by the last name of its topic.
+WATCHED_TYPES = {'cmd_vel': TwistStamped, 'relative_pose': PoseWithCovarianceStamped,
+                 'target_pose': PoseWithCovarianceStamped, 'odom': Odometry}
 
 
 class _Stamped:
@@ -148,11 +164,17 @@ class SafetySupervisorNode(Node):
         self._battery = {v: _Stamped() for v in VEHICLES}
         self._link = {v: _Stamped() for v in VEHICLES}
         self._bits = {v: frozenset() for v in VEHICLES}
+        self._security: dict[str, str | None] = {v: None for v in VEHICLES}
         self._pose = {v: _Stamped() for v in VEHICLES}  # (position, roll, pitch)
         self._cmd = {v: _Stamped() for v in VEHICLES}
         self._relative = _Stamped()
         self._estimator = _Stamped()
+        self._estimator_ever_ok = False
         self._heartbeats = {n: _Stamped() for n in c.required_nodes}
+        # Per watched stream: writers alive now, and whether one ever was (a stream nobody has
+        # written yet is the heartbeat's and the startup grace's business, not a crash).
+        self.writers_alive = {t: 0 for t in c.liveliness_topics}
+        self._writer_seen = {t: False for t in c.liveliness_topics}
 
         self.action_pub = self.create_publisher(String, '/safety/action', qos.LATCHED)
         self.status_pub = self.create_publisher(DiagnosticArray, '/safety/status', qos.STATE)
@@ -169,6 +191,11 @@ class SafetySupervisorNode(Node):
                                      lambda m, v=v: self._cmd[v].set(
                                          conversions.twist_command(m), self.steady_now()),
                                      qos.COMMAND)
+        for topic in c.liveliness_topics:
+            self.create_subscription(
+                WATCHED_TYPES[topic.rsplit('/', 1)[-1]], topic, lambda _m: None,
+                qos.LIVELINESS_WATCH, event_callbacks=SubscriptionEventCallbacks(
+                    liveliness=lambda info, t=topic: self._on_liveliness(t, info)))
         self.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, qos.STATE)
         if c.pose_source == 'mocap':
             self.partner_streams = ('front_pose', 'rear_pose')
@@ -197,6 +224,23 @@ class SafetySupervisorNode(Node):
         if now <= 0.0:
             return 0.0
         return now - conversions.stamp_to_seconds(stamp)
+
+    def _on_liveliness(self, topic: str, info) -> None:
+        alive = int(info.alive_count)
+        was = self.writers_alive.get(topic, 0)
+        self.writers_alive[topic] = alive
+        if alive > 0:
+            self._writer_seen[topic] = True
+        if alive == 0 and was > 0:
+            self.get_logger().error(f'liveliness lost: every writer of {topic} is gone')
+        elif alive > 0 and was == 0 and self._writer_seen[topic]:
+            self.get_logger().info(f'liveliness: {topic} has {alive} live writer(s)')
+        self.decide()  # act now, not at the next decision tick
+
+    def writers_lost(self) -> frozenset[str]:
+        """Watched streams that had a live writer and now have none."""
+        return frozenset(t for t, n in self.writers_alive.items()
+                         if n == 0 and self._writer_seen[t])
 
     def _on_flight_state(self, vehicle: str, msg: String) -> None:
         self._flight_state[vehicle] = msg.data
@@ -235,12 +279,20 @@ class SafetySupervisorNode(Node):
                 degraded = (level != conversions.OK or 'DEGRADED' in status.message
                             or _truthy(values.get('degraded', 'false')))
                 self._estimator.set(degraded, now)
+                self._estimator_ever_ok = self._estimator_ever_ok or not degraded
             for vehicle, prefix in (('front', c.front_bridge_diagnostic),
                                     ('rear', c.rear_bridge_diagnostic)):
                 if name.startswith(prefix):
                     self._link[vehicle].set(self._link_state(level, values), now)
                     self._bits[vehicle] = frozenset(
                         b for b in EMERGENCY_BITS if _truthy(values.get(f'state.{b}', 'false')))
+                    # The bridge latches its alarm until an operator reset on the ground.
+                    if _truthy(values.get('security_alarm', 'false')):
+                        reason = values.get('security_reason', '') or 'uncommanded state change'
+                        bits = values.get('security_bits', '')
+                        self._security[vehicle] = reason + (f' (bits {bits})' if bits else '')
+                    else:
+                        self._security[vehicle] = None
 
     def _link_state(self, level: int, values: dict[str, str]) -> str:
         if (level in (conversions.ERROR, conversions.STALE)
@@ -295,7 +347,8 @@ class SafetySupervisorNode(Node):
             drones[v] = DroneInputs(flight_state=self._flight_state[v], battery_percent=pct,
                                     state_bits=self._bits[v], link=link, position_m=position,
                                     position_age_s=pose_age, tilt_rad=tilt,
-                                    tilt_error_rad=tilt_error)
+                                    tilt_error_rad=tilt_error,
+                                    security_alarm=self._security[v])
         if c.pose_source == 'mocap':
             partner = {'front_pose': self._pose['front'].age(now),
                        'rear_pose': self._pose['rear'].age(now)}
@@ -314,8 +367,10 @@ class SafetySupervisorNode(Node):
         return SafetyInputs(front=drones['front'], rear=drones['rear'],
                             estimator_degraded=estimator_degraded,
                             estimator_age_s=self._estimator.age(now),
+                            estimator_ever_ok=self._estimator_ever_ok,
                             partner_ages_s=partner,
                             heartbeat_ages_s={n: b.age(now) for n, b in self._heartbeats.items()},
+                            writers_lost=self.writers_lost(),
                             separation_m=separation, separation_age_s=separation_age)
 
     def decide(self) -> None:
@@ -356,7 +411,7 @@ class SafetySupervisorNode(Node):
         self._last_status_s = now
         sup = self.supervisor
         status = sup.status()
-        urgent = any(status[k] not in ('ok', 'disabled') for k in ('partner', 'emergency'))
+        urgent = any(status[k] not in ('ok', 'disabled') for k in ('partner', 'emergency', 'security'))
         urgent = urgent or any('lost' in r for r in sup.reasons if r.startswith('link'))
         if sup.action == LAND_BOTH or urgent:
             level = conversions.ERROR

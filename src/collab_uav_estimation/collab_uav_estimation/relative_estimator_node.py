@@ -108,9 +108,9 @@ class RelativeEstimatorNode(Node):
                          'rear': _Vehicle(VerticalFilter(est.vertical))}
         self.frame_id = self.get_namespace().strip('/') + '/base_link'
         self.vel_pub = self.create_publisher(TwistWithCovarianceStamped, 'relative_velocity',
-                                             qos.STATE)
+                                             qos.STATE_OUT)
         self.pose_pub = self.create_publisher(PoseWithCovarianceStamped, 'relative_pose',
-                                              qos.STATE)
+                                              qos.STATE_OUT)
         self.yaw_pub = self.create_publisher(Float64, 'yaw_reference', qos.STATE)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', qos.STATE)
         self.yaw_rate = 0.0

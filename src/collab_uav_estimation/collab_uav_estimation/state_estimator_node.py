@@ -92,7 +92,7 @@ class StateEstimatorNode(Node):
         self.child_frame = self.get_namespace().strip('/') + '/base_link'
         if self.child_frame == '/base_link' or self.child_frame.startswith('/'):
             self.child_frame = 'base_link'
-        self.odom_pub = self.create_publisher(Odometry, 'odom', qos.STATE)
+        self.odom_pub = self.create_publisher(Odometry, 'odom', qos.STATE_OUT)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', qos.STATE)
         self.published = 0
         self.repeats = 0

@@ -18,7 +18,17 @@ the reference describes it (``/work/shared/reference/ardrone_protocol.md`` §2�
 * Navdata (UDP 5554): after a trigger datagram, bootstrap packets (header + checksum, bit 11) until
   ``general:navdata_demo`` is set, then demo packets (≈ 15 Hz; the options of
   ``general:navdata_options``, default demo + vision_detect = 500 bytes) or full packets (every
-  option, ≈ 200 Hz), sequence +1 per packet, checksum = byte sum.
+  option, ≈ 200 Hz), sequence +1 per packet, checksum = byte sum. Every change of the state word
+  or ``ctrl_state`` is logged with its send time (:attr:`EmulatedDrone.state_log`).
+* A third party (reliability case #23): :meth:`EmulatedDrone.inject_third_party` makes the drone
+  take off, land, toggle emergency or take a CONFIG that the bridge did not send, as a
+  SkyJack-style client sending ``AT*REF=1,…`` would.
+* A WiFi or navdata loss (reliability case #19): :meth:`EmulatedDrone.pause_navdata` stops the
+  navdata stream for a while (optionally the AT direction too: a WiFi outage), and
+  :meth:`EmulatedDrone.slow_navdata` lets only a few packets per second through (a NetworkManager
+  scan); the windows (:attr:`EmulatedDrone.link_faults`), every sent navdata packet
+  (:attr:`EmulatedDrone.navdata_log`) and every received trigger
+  (:attr:`EmulatedDrone.trigger_log`) are recorded on the steady clock.
 
 The simulated measurements (REP 103, SI) enter through :meth:`EmulatedDrone.observe` and are turned
 into the drone's units with the inverse functions of :mod:`ardrone_bridge.frames`, the module the
@@ -34,6 +44,7 @@ Sockets and threads, but no rclpy: ``emulator_node.py`` adds the ROS side.
 """
 from __future__ import annotations
 
+import collections
 import heapq
 import math
 import select
@@ -55,7 +66,8 @@ from ardrone_bridge.navdata import (DEFAULT_DEMO_OPTION_MASK, FULL_OPTION_MASK, 
                                     RawMeasuresOption, TimeOption, WifiOption, encode_navdata)
 
 __all__ = ['EmulatorError', 'FaultConfig', 'FaultInjector', 'DroneControl', 'EmulatorDroneConfig',
-           'EmulatedDrone', 'AtRecord', 'EmulatorPorts', 'EmulatorWire', 'EmulatorRunner',
+           'EmulatedDrone', 'AtRecord', 'NavdataStateRecord', 'ThirdPartyInjection',
+           'THIRD_PARTY_KINDS', 'LinkFault', 'EmulatorPorts', 'EmulatorWire', 'EmulatorRunner',
            'TruthRecord']
 
 # HOVERING minor state "LOST_COM" (control_states.h, reference §3.6).
@@ -186,6 +198,63 @@ class AtRecord:
     accepted: bool
 
 
+@dataclass(frozen=True)
+class NavdataStateRecord:
+    """A navdata packet whose state word or ctrl_state differs from the previous packet's.
+
+    Attributes:
+        t: steady-clock time the packet was built for sending [s] (the wire sends it at once,
+            unless a navdata delay fault holds it).
+        sequence: its navdata sequence number.
+        state_word: the 32-bit state word.
+        ctrl_state: ``demo.ctrl_state`` (major << 16 | minor); None in bootstrap.
+    """
+
+    t: float
+    sequence: int
+    state_word: int
+    ctrl_state: int | None
+
+
+#: What :meth:`EmulatedDrone.inject_third_party` can do, and the datagram a third party would send
+#: for it (sequence number 1 is always accepted, reference §2.2; SkyJack / node-ar-drone values).
+THIRD_PARTY_KINDS: dict[str, bytes] = {
+    'takeoff': b'AT*REF=1,290718208\r',
+    'land': b'AT*REF=1,290717696\r',
+    'emergency': b'AT*REF=1,290717952\r',
+    'config': b'AT*CONFIG=1,"network:owner_mac","00:00:00:00:00:00"\r',
+}
+
+
+@dataclass(frozen=True)
+class ThirdPartyInjection:
+    """One injected command: time [s], kind, datagram, how long the REF level was held."""
+
+    t: float
+    kind: str
+    datagram: bytes
+    hold_s: float
+
+
+@dataclass(frozen=True)
+class LinkFault:
+    """A window of a degraded link to the bridge (reliability case #19), steady clock [s].
+
+    Attributes:
+        start, end: the window ``start <= now < end``.
+        navdata_rate_hz: navdata packets per second that still get through (0: none); the others
+            are lost on the air — the drone numbers and schedules them as usual, so the sequence
+            jumps past them.
+        drop_at: the bridge → drone direction is cut too (a WiFi outage): AT datagrams and
+            navdata triggers received in the window are lost (:attr:`EmulatedDrone.at_lost_log`).
+    """
+
+    start: float
+    end: float
+    navdata_rate_hz: float
+    drop_at: bool
+
+
 class EmulatedDrone:
     """The drone side of the protocol for one UAV (time ``now`` in seconds, steady clock)."""
 
@@ -210,6 +279,11 @@ class EmulatedDrone:
         self.pcmd_at: float | None = None
         self._ref_level: bool | None = None
         self._ref_emergency = False
+        self.user_emergency = False  # the emergency came from a REF bit 8 (state bit 16)
+        self._held_level: bool | None = None  # a third party's REF level, until _held_until
+        self._held_until = -math.inf
+        self.injections: list[ThirdPartyInjection] = []
+        self.state_log: collections.deque[NavdataStateRecord] = collections.deque(maxlen=10_000)
         self._pending_actions: list[str] = []
         self.navdata_sequence = 0
         self._next_navdata_at: float | None = None
@@ -219,13 +293,29 @@ class EmulatedDrone:
         self.record_limit = 200_000
         self.counts: dict[str, int] = {'at_datagrams': 0, 'at_malformed': 0, 'at_ignored': 0,
                                        'navdata_sent': 0, 'triggers': 0, 'link_losses': 0,
-                                       'hover_lost_com': 0}
+                                       'hover_lost_com': 0, 'navdata_lost_link_fault': 0,
+                                       'at_lost_link_fault': 0, 'triggers_lost_link_fault': 0}
+        # Reliability case #19: link fault windows and what the bridge's reaction is read from
+        self.link_faults: list[LinkFault] = []
+        self._slow_next_at = -math.inf  # next packet a slow-navdata window lets through
+        #: (send time [s], sequence) of every navdata packet put on the wire
+        self.navdata_log: collections.deque[tuple[float, int]] = collections.deque(
+            maxlen=100_000)
+        #: receive time [s] of every navdata trigger that reached the drone
+        self.trigger_log: collections.deque[float] = collections.deque(maxlen=10_000)
+        #: receive time [s] of every AT datagram lost to a WiFi outage (``drop_at``)
+        self.at_lost_log: collections.deque[float] = collections.deque(maxlen=100_000)
         self.boot_time: float | None = None
 
     # ------------------------------------------------------------------ AT commands in
     def receive_at(self, data: bytes, now: float) -> None:
         """A datagram arrived on UDP 5556 at ``now`` [s] (faults on the AT stream applied here:
         a delayed copy is applied at once, the emulator does not reorder its input)."""
+        fault = self.link_fault(now)
+        if fault is not None and fault.drop_at:
+            self.counts['at_lost_link_fault'] += 1
+            self.at_lost_log.append(now)
+            return
         for _, copy in self.at_faults.apply(bytes(data)):
             self._receive_at(copy, now)
 
@@ -250,7 +340,7 @@ class EmulatedDrone:
 
     def _execute(self, command: object, now: float) -> None:
         if isinstance(command, Ref):
-            self._on_ref(command)
+            self._on_ref(command, now)
         elif isinstance(command, Pcmd):  # PcmdMag is a Pcmd
             self.pcmd = command
             self.pcmd_at = now
@@ -262,8 +352,10 @@ class EmulatedDrone:
         elif isinstance(command, Comwdg):
             self.com_watchdog = False
 
-    def _on_ref(self, ref: Ref) -> None:
+    def _on_ref(self, ref: Ref, now: float) -> None:
         level = ref.takeoff_requested
+        if now < self._held_until and self._held_level is not None:
+            level = self._held_level  # a third party holds the take-off level (see inject)
         airborne = self.flight_state in _AIRBORNE
         if self._ref_level is None or level != self._ref_level:
             if level and self.flight_state == 'landed' and not self.emergency_flag:
@@ -275,9 +367,13 @@ class EmulatedDrone:
             if airborne:
                 # Motors cut on a real drone; the emulator lands instead and flags the emergency.
                 self.emergency_flag = True
+                self.user_emergency = True
                 self._pending_actions.append('land')
             else:
                 self._pending_actions.append('reset')
+                # on the ground the edge toggles: into an emergency of the user's, or out of one
+                self.user_emergency = not (self.emergency_flag or
+                                           self.flight_state == 'emergency')
         self._ref_emergency = ref.emergency_requested
 
     def _on_config(self, config: Config) -> None:
@@ -307,13 +403,95 @@ class EmulatedDrone:
     # ------------------------------------------------------------------ navdata trigger
     def receive_trigger(self, data: bytes, source: tuple[str, int], now: float) -> None:
         """A datagram on UDP 5554: navdata goes to its source from now on (reference §3.1)."""
+        fault = self.link_fault(now)
+        if fault is not None and fault.drop_at:
+            self.counts['triggers_lost_link_fault'] += 1
+            return
         self.counts['triggers'] += 1
+        self.trigger_log.append(now)
         if self.client != tuple(source) or self._next_navdata_at is None:
             self._next_navdata_at = now
         self.client = (str(source[0]), int(source[1]))
         self.com_lost = False
         if self.boot_time is None:
             self.boot_time = now
+
+    # ------------------------------------------------------------------ a third party
+    def inject_third_party(self, kind: str, now: float, hold_s: float = 0.0) -> bytes:
+        """Execute a command the bridge did not send, as another client on the drone's open
+        WiFi would (reliability case #23): :data:`THIRD_PARTY_KINDS` ``takeoff``, ``land``,
+        ``emergency`` (REF bit 8) or ``config`` (``network:owner_mac``, sets the ACK bit 6).
+
+        The datagram goes through the drone's own parser and sequence filter (its number 1 is
+        always accepted and restarts the counter; the bridge's next, higher numbers still pass).
+        ``hold_s`` > 0 models a hijacker that keeps sending its REF take-off level every 30 ms
+        (SkyJack de-authenticates the legitimate client first): for that long the bridge's REF
+        bit 9 is overridden by the injected level. With 0, the bridge's next REF is a new level
+        edge (an injected take-off is then undone within a tick, too fast for 15 Hz navdata).
+
+        Call it with the wire's lock held. Returns the datagram.
+        """
+        if kind not in THIRD_PARTY_KINDS:
+            raise EmulatorError(f'third-party kind {kind!r} is not one of '
+                                f'{", ".join(THIRD_PARTY_KINDS)}')
+        if not (isinstance(hold_s, (int, float)) and 0.0 <= hold_s <= 60.0):
+            raise EmulatorError(f'hold_s={hold_s!r} must be in [0, 60] s')
+        datagram = THIRD_PARTY_KINDS[kind]
+        if hold_s > 0 and kind in ('takeoff', 'land'):
+            self._held_level = kind == 'takeoff'
+            self._held_until = now + hold_s
+        self.injections.append(ThirdPartyInjection(now, kind, datagram, float(hold_s)))
+        self._receive_at(datagram, now)  # not through at_faults: it is not the bridge's link
+        return datagram
+
+    # ------------------------------------------------------------------ a degraded link (#19)
+    def pause_navdata(self, now: float, duration_s: float, drop_at: bool = False) -> LinkFault:
+        """Lose every navdata packet for ``duration_s`` [s] from ``now`` [s, steady clock]: the
+        drone keeps flying and numbering its packets, none reaches the bridge (reliability case
+        #19). ``drop_at``: the AT direction is cut too (a WiFi outage): the drone hears no
+        command, so its own watchdogs run (bit 30 after 50 ms, LOST_COM hover after 250 ms, the
+        link-loss landing after 2 s). Call it with the wire's lock held."""
+        return self._add_link_fault(now, duration_s, 0.0, bool(drop_at))
+
+    def slow_navdata(self, now: float, duration_s: float, rate_hz: float) -> LinkFault:
+        """Let only ``rate_hz`` navdata packets per second through for ``duration_s`` [s] from
+        ``now`` [s] (a NetworkManager scan: 200 Hz → 5 Hz); the rest are lost on the air. Call
+        it with the wire's lock held."""
+        if not (isinstance(rate_hz, (int, float)) and math.isfinite(rate_hz) and rate_hz > 0):
+            raise EmulatorError(f'rate_hz={rate_hz!r} must be a positive number of packets/s '
+                                '(0: use pause_navdata)')
+        return self._add_link_fault(now, duration_s, float(rate_hz), False)
+
+    def _add_link_fault(self, now: float, duration_s: float, rate_hz: float,
+                        drop_at: bool) -> LinkFault:
+        if not (isinstance(duration_s, (int, float)) and math.isfinite(duration_s)
+                and 0.0 < duration_s <= 600.0):
+            raise EmulatorError(f'duration_s={duration_s!r} must be in (0, 600] s')
+        fault = LinkFault(float(now), float(now) + float(duration_s), rate_hz, drop_at)
+        self.link_faults.append(fault)
+        # a slow window lets its first packet through one period after it starts
+        self._slow_next_at = fault.start + (1.0 / rate_hz if rate_hz > 0 else 0.0)
+        return fault
+
+    def link_fault(self, now: float) -> LinkFault | None:
+        """The link fault window active at ``now`` (the latest one added wins), or None."""
+        for fault in reversed(self.link_faults):
+            if fault.start <= now < fault.end:
+                return fault
+        return None
+
+    def _lost_to_link_fault(self, now: float) -> bool:
+        """Does a link fault window lose the navdata packet due at ``now``?"""
+        fault = self.link_fault(now)
+        if fault is None:
+            return False
+        if fault.navdata_rate_hz <= 0 or now < self._slow_next_at:
+            return True
+        # one packet through per period, on an absolute schedule (no drift below the rate)
+        period = 1.0 / fault.navdata_rate_hz
+        behind = now - self._slow_next_at >= period
+        self._slow_next_at = now + period if behind else self._slow_next_at + period
+        return False
 
     # ------------------------------------------------------------------ per period
     def control(self, now: float, flight_state: str) -> DroneControl:
@@ -338,6 +516,7 @@ class EmulatedDrone:
                 actions.append('land')
         if flight_state == 'landed' and self.emergency_flag and 'reset' in actions:
             self.emergency_flag = False
+            self.user_emergency = False
             actions.remove('reset')  # leave the in-flight emergency: back to normal on the ground
         command = np.zeros(4)
         pcmd_age = math.inf if self.pcmd_at is None else now - self.pcmd_at
@@ -377,8 +556,20 @@ class EmulatedDrone:
         self._next_navdata_at += period
         if self._next_navdata_at < now - period:  # stalled: do not burst
             self._next_navdata_at = now + period
-        packet = encode_navdata(self.navdata_packet(now))
+        if self.link_faults and self._lost_to_link_fault(now):
+            # sent into a dead link: numbered like any packet, never seen by the bridge
+            self.navdata_sequence = (self.navdata_sequence + 1) & 0xFFFFFFFF
+            self.counts['navdata_lost_link_fault'] += 1
+            return []
+        built = self.navdata_packet(now)
+        demo = built.demo
+        word, ctrl = built.state.to_word(), None if demo is None else int(demo.ctrl_state)
+        last = self.state_log[-1] if self.state_log else None
+        if last is None or (last.state_word, last.ctrl_state) != (word, ctrl):
+            self.state_log.append(NavdataStateRecord(now, built.sequence, word, ctrl))
+        packet = encode_navdata(built)
         self.counts['navdata_sent'] += 1
+        self.navdata_log.append((now, built.sequence))
         return self.navdata_faults.apply(packet)
 
     def state_word(self) -> DroneState:
@@ -386,13 +577,17 @@ class EmulatedDrone:
         bootstrap = self.navdata_demo is None
         airborne = self.flight_state in _AIRBORNE
         battery = self.latest.get('battery', {}).get('percent', 100.0)
+        emergency = self.emergency_flag or self.flight_state == 'emergency'
+        # Whose emergency: a REF bit 8 sets USER_EL (bit 16); the simulator's own (a crash
+        # tilt or a hard landing) shows as angles out of range (bit 19), as a real crash does.
+        user = emergency and self.user_emergency
         return DroneState(
             fly=airborne, video=True, vision=True, altitude=True, command_ack=self.command_ack,
             camera=True, navdata_demo=bool(self.navdata_demo), navdata_bootstrap=bootstrap,
             com_lost=self.com_lost, vbat_low=battery < 20.0, pic_version_ok=True,
             atcodec_thread_on=True, navdata_thread_on=True, video_thread_on=True,
-            acq_thread_on=True, com_watchdog=self.com_watchdog,
-            emergency=self.emergency_flag or self.flight_state == 'emergency')
+            acq_thread_on=True, com_watchdog=self.com_watchdog, emergency=emergency,
+            user_emergency_landing=user, angles_out_of_range=emergency and not user)
 
     def control_state_word(self) -> int:
         """demo.ctrl_state: major << 16 | minor (reference §3.6)."""

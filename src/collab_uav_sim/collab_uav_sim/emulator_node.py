@@ -12,6 +12,10 @@ The node publishes what is not the drone's to say: ground truth ``/sim/<name>/po
 ``/rear/relative_reference``, stamped with their wall-clock start) and ``/diagnostics``. Stamps are
 ROS time (wall clock; no ``/clock``: the over-the-wire graph runs on real time). The vehicle
 interface is published by the bridges, not here.
+
+``third_party`` schedules commands the bridges did not send (reliability case #23):
+``'<vehicle>:<kind>@<sim time s>[/<hold s>]'``, e.g. ``'rear:takeoff@4.0/1.5'`` or
+``'front:emergency@6.0'``; kinds of :data:`~collab_uav_sim.emulator.THIRD_PARTY_KINDS`.
 """
 from __future__ import annotations
 
@@ -32,9 +36,9 @@ from collab_uav_common.ros import conversions, qos
 from collab_uav_common.ros.entry import run_node
 from collab_uav_common.ros.parameters import declare_config
 from collab_uav_sim import sim_messages as sm
-from collab_uav_sim.emulator import (EmulatedDrone, EmulatorDroneConfig, EmulatorError,
-                                     EmulatorPorts, EmulatorRunner, EmulatorWire, FaultConfig,
-                                     TruthRecord)
+from collab_uav_sim.emulator import (THIRD_PARTY_KINDS, EmulatedDrone, EmulatorDroneConfig,
+                                     EmulatorError, EmulatorPorts, EmulatorRunner, EmulatorWire,
+                                     FaultConfig, TruthRecord)
 from collab_uav_sim.scenario import load_scenario
 from collab_uav_sim.sim_setup import build_simulation
 
@@ -85,6 +89,9 @@ class EmulatorConfig:
                               low=0.0, high=1e6, read_only=True)
     diagnostics_period_s: float = param(1.0, 'diagnostics period', unit='s', low=0.05,
                                         high=60.0)
+    third_party: list[str] = param([], "commands no bridge sent (case #23): "
+                                   "'<vehicle>:<kind>@<sim time s>[/<hold s>]', kind takeoff, "
+                                   "land, emergency or config", read_only=True)
 
     def __post_init__(self) -> None:
         if not 1 <= len(self.drone_ips) <= 2:
@@ -101,6 +108,27 @@ class EmulatorConfig:
                                   '127.0.0.x', key='drone_ips')
         if len(set(self.drone_ips)) != len(self.drone_ips):
             raise ConfigError('two drones cannot share an address', key='drone_ips')
+        self.third_party_schedule()
+
+    def third_party_schedule(self) -> list[tuple[float, str, str, float]]:
+        """``third_party`` parsed: ``[(sim time s, vehicle, kind, hold s)]`` in time order."""
+        out = []
+        for entry in self.third_party:
+            try:
+                who, rest = entry.split(':', 1)
+                kind, when = rest.split('@', 1)
+                at, _, hold = when.partition('/')
+                item = (float(at), who.strip(), kind.strip(), float(hold) if hold else 0.0)
+            except ValueError:
+                raise ConfigError(f'{entry!r} is not <vehicle>:<kind>@<t>[/<hold>]',
+                                  key='third_party') from None
+            if item[2] not in THIRD_PARTY_KINDS or not item[0] >= 0.0 or not (
+                    0.0 <= item[3] <= 60.0) or item[1] not in self.vehicles[:len(self.drone_ips)]:
+                raise ConfigError(f'{entry!r}: kind one of {", ".join(THIRD_PARTY_KINDS)}, '
+                                  'an emulated vehicle, t >= 0 and hold in [0, 60] s',
+                                  key='third_party')
+            out.append(item)
+        return sorted(out)
 
 
 class EmulatorNode(Node):
@@ -161,6 +189,7 @@ class EmulatorNode(Node):
         self.runner = EmulatorRunner(self.sim, drones, wire, on_step=self._on_step,
                                      on_sample=self._on_sample, camera=camera,
                                      start_condition=self._ready.is_set, on_idle=self._on_idle)
+        self._third_party = c.third_party_schedule()
         self._sent_refs: list[tuple[PoseStamped, object]] = []
         self._published_refs = 0
         self._published_rel_refs = 0
@@ -231,8 +260,19 @@ class EmulatorNode(Node):
             if self.context.ok():
                 raise
 
+    def _inject_due(self, sim_time: float) -> None:
+        """Scheduled third-party commands (case #23), on the drones' steady clock."""
+        while self._third_party and self._third_party[0][0] <= sim_time:
+            at, vehicle, kind, hold = self._third_party.pop(0)
+            drone = self.runner.by_name[vehicle]
+            with self.runner.lock:
+                drone.inject_third_party(kind, time.monotonic(), hold)
+            self.get_logger().warning(f'third party: {kind} sent to {vehicle} at sim '
+                                      f'{sim_time:.3f} s (scheduled {at:.3f} s, hold {hold} s)')
+
     def _publish_truth(self, record: TruthRecord) -> None:
         c = self.config
+        self._inject_due(record.time)
         if c.duration_s and record.time >= c.duration_s and not self._done:
             self._done = True
             self.get_logger().info(f'duration {c.duration_s} s reached: simulation stops')

@@ -6,8 +6,11 @@ motion capture (``/mocap/<name>/pose``), ground truth (``/sim/<name>/pose``, ``/
 
 Lockstep mode (default): the simulator publishes the state of period k, then advances to k+1 only
 when every vehicle in ``lockstep_vehicles`` has sent a ``cmd_vel`` stamped with period k's time. If
-one does not within ``command_timeout_s`` (wall clock), it holds that vehicle's last command, counts
-and reports it. A period's outputs are re-sent every ``resend_period_s`` while waiting, so a lost
+one does not within ``command_timeout_s`` (wall clock), its command stream counts as lost (its
+controller crashed or hung): as the AR.Drone bridge would, the simulator flies that vehicle's last
+command until 0.25 s of sim time after it, then hovers it, counts and reports it, and no longer
+waits for it, so the rest of the formation flies on at the lockstep's speed; the vehicle rejoins
+the lockstep with its first command for a current period. A period's outputs are re-sent every ``resend_period_s`` while waiting, so a lost
 message during discovery cannot stall the run. Real-time mode steps on the wall clock with the
 latest commands. A run is a pure function of the scenario and the seed.
 
@@ -38,7 +41,7 @@ from collab_uav_common.ros import conversions, qos
 from collab_uav_common.ros.entry import run_node
 from collab_uav_common.ros.parameters import declare_config
 from collab_uav_sim import sim_messages as sm
-from collab_uav_sim.faults import FaultSchedule
+from collab_uav_sim.faults import COMMAND_WATCHDOG_S, FaultSchedule
 from collab_uav_sim.scenario import Scenario, load_scenario
 from collab_uav_sim.sim_setup import build_simulation
 
@@ -63,9 +66,10 @@ class SimulatorConfig:
                                  read_only=True)
     lockstep_vehicles: list[str] = param(['front', 'rear'], 'vehicles whose cmd_vel each '
                                          'lockstep period waits for', read_only=True)
-    command_timeout_s: float = param(2.0, 'lockstep: hold the last command of a vehicle whose '
-                                     'cmd_vel has not come after this wall time', unit='s',
-                                     low=0.01, high=60.0)
+    command_timeout_s: float = param(2.0, 'lockstep: a vehicle whose cmd_vel has not come after '
+                                     'this wall time has lost its command stream (the bridge\'s '
+                                     'watchdog hovers it; the lockstep stops waiting for it)',
+                                     unit='s', low=0.01, high=60.0)
     startup_timeout_s: float = param(30.0, 'lockstep: wall time allowed for the controllers to '
                                      'appear before the first period', unit='s', low=0.1,
                                      high=600.0)
@@ -164,6 +168,10 @@ class SimulatorNode(Node):
         # --- state of the run -------------------------------------------------------------------
         self.step_count = 0
         self.command_timeouts = {n: 0 for n in self.names}
+        # Lockstep vehicles whose command stream is lost (a timeout), and the sim time of each
+        # vehicle's last command that came in time (the simulated bridge watchdog's reference).
+        self.absent: set[str] = set()
+        self._last_fresh_s = {n: 0.0 for n in self.names}
         self.resends = 0
         self.last_flight_states: dict[str, str] = {}
         self.done = False
@@ -214,8 +222,21 @@ class SimulatorNode(Node):
         if not self._accepting:
             return
         stamp_ns = msg.header.stamp.sec * NS_PER_S + msg.header.stamp.nanosec
-        if stamp_ns == to_ns(self.sim.time):
-            self.pending[name][stamp_ns] = command
+        now_ns = to_ns(self.sim.time)
+        if name in self.absent and now_ns - 2 * to_ns(self.ts) <= stamp_ns <= now_ns:
+            # Back: the lockstep ran on without it, so its answer to a recent period comes a
+            # period late; it is flown from now on (a late command, as over a real link) and the
+            # lockstep waits for it again.
+            self.absent.discard(name)
+            self.commands[name] = command
+            self._last_fresh_s[name] = self.sim.time
+            self.get_logger().info(f'{name}: cmd_vel is back at t={self.sim.time:.3f} s: '
+                                   f'in lockstep again')
+        if stamp_ns == now_ns:
+            # The first command for a period is the one: a controller whose steady-clock
+            # watchdog fired while we waited for another vehicle sends a hover with the same
+            # stamp afterwards, and that must not replace the command computed from our state.
+            self.pending[name].setdefault(stamp_ns, command)
             self._maybe_advance()
 
     def _on_action(self, name: str, action: str) -> None:
@@ -247,13 +268,18 @@ class SimulatorNode(Node):
         if waited > timeout:
             stamp_ns = to_ns(self.sim.time)
             for name in self.config.lockstep_vehicles:
-                if stamp_ns not in self.pending[name]:
-                    self.command_timeouts[name] += 1
+                if stamp_ns in self.pending[name] or name in self.absent:
+                    continue
+                self.command_timeouts[name] += 1
+                if self.step_count == 0:  # never commanded: start with its (zero) command
                     self.pending[name][stamp_ns] = self.commands[name]
-                    self.get_logger().warning(
-                        f'{name}: no cmd_vel for t={self.sim.time:.3f} s within '
-                        f'{timeout} s: holding its last command',
-                        throttle_duration_sec=2.0)
+                    continue
+                self.absent.add(name)
+                self.get_logger().warning(
+                    f'{name}: no cmd_vel for t={self.sim.time:.3f} s within {timeout} s: its '
+                    f'command stream is lost; its last command flies until '
+                    f'{COMMAND_WATCHDOG_S} s after it, then it hovers (bridge watchdog); the '
+                    f'lockstep no longer waits for it')
             self._maybe_advance()
         elif now - self._last_publish > self.config.resend_period_s:
             self.resends += 1
@@ -276,8 +302,15 @@ class SimulatorNode(Node):
 
     def _maybe_advance(self) -> None:
         stamp_ns = to_ns(self.sim.time)
-        if all(stamp_ns in self.pending[n] for n in self.config.lockstep_vehicles):
-            commands = {n: self.pending[n].pop(stamp_ns) for n in self.config.lockstep_vehicles}
+        waiting = [n for n in self.config.lockstep_vehicles if n not in self.absent]
+        if all(stamp_ns in self.pending[n] for n in waiting):
+            commands = {n: self.pending[n].pop(stamp_ns) for n in waiting}
+            for n in waiting:
+                self._last_fresh_s[n] = self.sim.time
+            for n in self.absent:  # what the bridge's command watchdog sends (case 1)
+                late = self.sim.time - self._last_fresh_s[n]
+                commands[n] = (self.commands[n] if late < COMMAND_WATCHDOG_S - 1e-9
+                               else np.zeros(4))
             for n in self.names:
                 self.pending[n].clear()
             self._advance(commands)
@@ -510,6 +543,7 @@ class SimulatorNode(Node):
         }
         for name, count in self.command_timeouts.items():
             values[f'command_timeouts_{name}'] = count
+        values['command_lost'] = ' '.join(sorted(self.absent)) or 'none'
         if self.camera is not None:
             values['frames_rendered'] = self.frames_rendered
             values['frames_dropped'] = self.frames_dropped
@@ -521,7 +555,9 @@ class SimulatorNode(Node):
         message = 'scenario complete' if self.done else ('running' if self._started else
                                                          'waiting for controllers')
         if timeouts:
-            message += f'; {timeouts} command timeouts (held last command)'
+            message += f'; {timeouts} command timeouts'
+        if self.absent:
+            message += f'; command stream lost, hovering: {", ".join(sorted(self.absent))}'
         if self._active_faults:
             message += f'; injected faults: {", ".join(self._active_faults)}'
         self.diag_pub.publish(conversions.diagnostic_array(

@@ -13,6 +13,7 @@
     separation_enabled: true
     geofence_enabled: true
     tilt_enabled: true
+    security_enabled: true       # the bridge's SECURITY alarm (uncommanded drone state, case 23)
     # --- timing
     startup_grace_s: 5.0         # never-received inputs count as missing only after this
     recovery_s: 0.5              # an acting condition clears after this long healthy (hysteresis)
@@ -27,6 +28,8 @@
     # --- liveliness (case 17): diagnostic status-name prefixes of required nodes
     required_nodes: ['/front/front_autopilot', '/rear/rear_controller']
     heartbeat_timeout_s: 2.5
+    # command streams whose DDS liveliness lease (0.3 s) is watched: a crash is seen in ~0.2 s
+    liveliness_topics: ['/front/cmd_vel', '/rear/cmd_vel']
     node_lost_land_after_s: 2.0
     # --- battery (case 21)
     battery_warn_percent: 20.0

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import os
+import signal
 import sys
 from collections.abc import Callable
 
@@ -57,6 +58,11 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     if refused:
         print(f'[FATAL] {refused}', file=sys.stderr, flush=True)
         return 2
+    # rclpy's own SIGINT handler shuts the context down (spin then raises
+    # ExternalShutdownException) and chains to Python's, which raises KeyboardInterrupt wherever
+    # the main thread happens to be: inside a Task finaliser that prints a Traceback and is lost,
+    # or inside rclpy's take, which then fails half-way. Let rclpy's handler alone stop us.
+    signal.signal(signal.SIGINT, lambda _signum, _frame: None)
     try:
         rclpy.init(args=args)
     except RuntimeError as err:  # rclpy's RCLError; with Enforce and no security: fail closed
@@ -85,6 +91,14 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:  # noqa: BLE001 - re-raised unless it is the shutdown race below
+        # A SIGINT that lands inside rclpy's own machinery (a Task finaliser, a take in
+        # progress) shuts the context down under the executor, which then raises an RCLError
+        # ("the given context is not valid") or a pybind11 conversion RuntimeError instead of
+        # ExternalShutdownException. After a requested shutdown that is a clean stop, not a
+        # crash; while the context is still valid it is a real error and propagates.
+        if rclpy.ok():
+            raise
     finally:
         if node is not None:
             node.destroy_node()

@@ -3,24 +3,67 @@
 | profile    | use                                        | settings                                      |
 |------------|--------------------------------------------|-----------------------------------------------|
 | SENSOR_IN  | subscribing to camera/IMU/mocap streams    | best effort, volatile, depth 5 (REP 2003)     |
-| SENSOR_OUT | publishing sensor streams                  | reliable, depth 10: reaches both kinds of sub |
+| SENSOR_OUT | publishing sensor streams                  | reliable, depth 10, offers a 0.1 s deadline   |
 | STATE      | estimator and simulator state              | reliable, depth 10                            |
+| STATE_OUT  | publishing a controller's state input      | STATE, offers a 0.1 s deadline                |
 | COMMAND    | cmd_vel, takeoff/land/reset, references    | reliable, depth 10: a dropped stop matters    |
+| COMMAND_STREAM | publishing cmd_vel from a controller   | COMMAND + automatic liveliness, lease 0.3 s   |
+| LIVELINESS_WATCH | the supervisor's liveliness watch    | COMMAND + requested lease 0.3 s               |
 | LATCHED    | calibration, static info                   | reliable, transient local, depth 1            |
 | CLOCK      | /clock                                     | reliable, depth 10 (rclpy's time source uses it)|
 """
 from __future__ import annotations
 
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
-                       qos_profile_sensor_data)
+from rclpy.duration import Duration
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
+                       ReliabilityPolicy, qos_profile_sensor_data)
+
+# Deadlines (reliability case 16). DDS matches a reader that requests a deadline D only with
+# writers that offer one <= D; a writer offering none is incompatible (and the reader hears
+# nothing). So every writer of a stream a controller may watch (sensors, motion capture,
+# odometry, relative pose) offers OFFERED_DEADLINE_S, and a controller requests its
+# input_deadline_s >= that; readers that request none (recorder, tools) match anyway. An offered
+# deadline is only a promise: a writer that misses it (a slow lockstep run) loses nothing.
+OFFERED_DEADLINE_S = 0.1
+
+
+def requesting_deadline(profile: QoSProfile, seconds: float) -> QoSProfile:
+    """A copy of ``profile`` that requests (reader) or offers (writer) a ``seconds`` deadline."""
+    return QoSProfile(history=profile.history, depth=profile.depth,
+                      reliability=profile.reliability, durability=profile.durability,
+                      liveliness=profile.liveliness,
+                      liveliness_lease_duration=profile.liveliness_lease_duration,
+                      deadline=Duration(seconds=seconds))
+
+
+offering_deadline = requesting_deadline  # the same policy, read from the writer's side
 
 SENSOR_IN = qos_profile_sensor_data
 SENSOR_OUT = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
-                        reliability=ReliabilityPolicy.RELIABLE)
+                        reliability=ReliabilityPolicy.RELIABLE,
+                        deadline=Duration(seconds=OFFERED_DEADLINE_S))
 STATE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                    reliability=ReliabilityPolicy.RELIABLE)
+STATE_OUT = offering_deadline(STATE, OFFERED_DEADLINE_S)
 COMMAND = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                      reliability=ReliabilityPolicy.RELIABLE)
+# A controller's command stream carries a DDS liveliness lease: when its process dies (kill -9,
+# an exception that ends it), the middleware itself tells the safety supervisor within about one
+# lease (measured with the Jazzy wheels: 0.15-0.22 s after SIGKILL for 0.3 s; none lost in 40 s
+# with four CPU hogs on two cores), long before the 1 Hz diagnostics heartbeat would (case 17).
+# AUTOMATIC liveliness is asserted by the DDS threads, so a busy Python thread does not lose it;
+# a hung node is the heartbeat's job. Subscribers that request no lease (the bridge, the
+# simulator, the recorder) stay compatible: an offered lease only has to be <= the requested one.
+LIVELINESS_LEASE_S = 0.3
+COMMAND_STREAM = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                            reliability=ReliabilityPolicy.RELIABLE,
+                            liveliness=LivelinessPolicy.AUTOMATIC,
+                            liveliness_lease_duration=Duration(seconds=LIVELINESS_LEASE_S))
+# The reader side: only a reader that requests a finite lease gets liveliness-changed events.
+LIVELINESS_WATCH = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                              reliability=ReliabilityPolicy.RELIABLE,
+                              liveliness=LivelinessPolicy.AUTOMATIC,
+                              liveliness_lease_duration=Duration(seconds=LIVELINESS_LEASE_S))
 LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                      reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)

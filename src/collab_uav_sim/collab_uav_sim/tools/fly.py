@@ -67,13 +67,18 @@ def flight_specs(args: argparse.Namespace, out: Path) -> list[ProcessSpec]:
     camera = args.relative_state == 'camera'
     specs = [bridge_spec('front', args.front_ip, args.allow_non_loopback, None, video=False),
              bridge_spec('rear', args.rear_ip, args.allow_non_loopback, None, video=camera)]
+    # A motion-capture driver is not ours and usually offers no DDS deadline, which a reader
+    # requesting one would not match: mocap-fed controllers rely on the steady-clock watchdog.
+    def no_deadline(source: str) -> list[str]:
+        return ['-p', 'input_deadline_s:=0.0'] if source == 'mocap' else []
     specs.append(ProcessSpec('front_autopilot', executable('front_autopilot'), [
         '-r', '__ns:=/front', '--params-file', str(config_path('front_autopilot')),
-        '-p', f'state_source:={args.front_state}']))
+        '-p', f'state_source:={args.front_state}', *no_deadline(args.front_state)]))
     specs.append(ProcessSpec('rear_controller', executable('rear_controller'), [
         '-r', '__ns:=/rear', '--params-file', str(config_path('rear_controller')),
         '-p', f'state_source:={args.relative_state}',
-        '-p', 'relative_reference_m:=' + _list(args.relative_reference)]))
+        '-p', 'relative_reference_m:=' + _list(args.relative_reference),
+        *no_deadline(args.relative_state)]))
     return specs
 
 

@@ -58,6 +58,10 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: The controllers' input timeout in lockstep missions [s]: the simulator's command_timeout_s.
+LOCKSTEP_INPUT_TIMEOUT_S = 2.0
+
+
 def graph_specs(scenario: Scenario, out: Path, args: argparse.Namespace,
                 duration_s: float, seed: int) -> list[ProcessSpec]:
     """The processes of a simulated mission, recorder first so it sees every topic."""
@@ -77,15 +81,25 @@ def graph_specs(scenario: Scenario, out: Path, args: argparse.Namespace,
             rear_sync = []
     else:
         rear_sync = []
+    # A lockstep period lasts as long as the slowest process needs, so wall-clock staleness says
+    # nothing about the vehicles there: a 0.4 s watchdog or DDS deadline would fire whenever the
+    # machine is slow and inject hovers (and their model updates) that a real flight never sees,
+    # making runs depend on the load. In lockstep the controllers' watchdog waits as long as the
+    # simulator waits for a command (its command_timeout_s); a dead process is still caught (the
+    # simulator then flies the bridge watchdog, the supervisor sees the lost liveliness lease).
+    # Real-time missions and real flights keep the packaged 0.4 s and the deadline; case 18's test
+    # runs them against a stopped simulator.
+    watchdog = (['-p', f'input_timeout_s:={LOCKSTEP_INPUT_TIMEOUT_S}',
+                 '-p', 'input_deadline_s:=0.0'] if mode == 'lockstep' else [])
     front_args = ['-r', '__ns:=/front', '--params-file', str(config_path('front_autopilot')),
                   '-p', 'use_sim_time:=true', '-p', f'state_source:={scenario.front_state}',
                   '-p', 'reference_filter_tau_s:=' + _list(scenario.front_reference_filter_tau_s),
-                  '-p', f'yaw_gain:={scenario.front_yaw_gain}']
+                  '-p', f'yaw_gain:={scenario.front_yaw_gain}', *watchdog]
     rear_args = ['-r', '__ns:=/rear', '--params-file', str(config_path('rear_controller')),
                  '-p', 'use_sim_time:=true', '-p', f'state_source:={scenario.relative_state}',
                  '-p', 'reference_filter_tau_s:=' + _list(scenario.rear_reference_filter_tau_s),
                  '-p', 'relative_reference_m:=' + _list(scenario.relative_reference_m),
-                 '-p', f'yaw_gain:={scenario.rear_yaw_gain}', *rear_sync]
+                 '-p', f'yaw_gain:={scenario.rear_yaw_gain}', *rear_sync, *watchdog]
     from collab_uav_sim.tools.estimation_specs import estimation_specs
     specs = [
         ProcessSpec('recorder', recorder),

@@ -22,7 +22,10 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
+from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from collab_uav_common.ros.qos import OFFERED_DEADLINE_S
 
 from ..bag_reader import BagError, bag_info, iter_raw
 from .common import (OneLineParser, RosSession, ToolError, absolute_topic, message_class,
@@ -45,8 +48,10 @@ def playback_qos(offered: Sequence[Any], depth: int = 100) -> QoSProfile:
         the recorded reliability (best effort if any recorded publisher was best effort: a
         best-effort stream replayed reliably would make slow subscribers throttle the replay,
         which the original never did) and durability (transient local only if all recorded
-        publishers were, so latched topics such as a flight state stay latched). Deadline and
-        lifespan are not copied: they belong to the live system, not to a replay.
+        publishers were, so latched topics such as a flight state stay latched). Lifespans are
+        not copied. Every replayed stream offers ``qos.OFFERED_DEADLINE_S``, as the live
+        publishers do, so a controller that requests a deadline (its ``input_deadline_s``)
+        still matches the replay; a late replayed sample only makes the controller hover.
     """
     reliabilities = [getattr(q.reliability, 'name', '') for q in offered]
     durabilities = [getattr(q.durability, 'name', '') for q in offered]
@@ -56,7 +61,8 @@ def playback_qos(offered: Sequence[Any], depth: int = 100) -> QoSProfile:
                       reliability=(ReliabilityPolicy.BEST_EFFORT if best_effort
                                    else ReliabilityPolicy.RELIABLE),
                       durability=(DurabilityPolicy.TRANSIENT_LOCAL if latched
-                                  else DurabilityPolicy.VOLATILE))
+                                  else DurabilityPolicy.VOLATILE),
+                      deadline=Duration(seconds=OFFERED_DEADLINE_S))
 
 
 def _parser() -> argparse.ArgumentParser:

@@ -16,6 +16,10 @@
 * ``future_tolerance_s: 0.1`` (one control period of 65 ms plus margin): in lockstep the motion
   capture of a period can reach the supervisor before that period's ``/clock``, so a 50 ms bound
   flags every other pose as stamped in the future (measured: 0.052-0.063 s);
+* ``startup_grace_s: 30`` (the simulator's ``startup_timeout_s``): a simulated flight starts only
+  once the simulator has seen every controller, which on a loaded machine took more than the
+  packaged 5 s (measured: the controllers' first heartbeats 10 s after the supervisor's start with
+  the load average at 5 on two cores; the supervisor then landed the formation before it flew);
 * ``link_enabled: false``: a simulation has no ardrone_bridge (``--over-wire`` runs do, and keep
   the packaged default);
 * separation bounds from the load: d_min 1.5 m and the load length (config/sim.yaml, 4.0 m) plus
@@ -26,11 +30,14 @@ are longer in sim time (docs/safety.md).
 """
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 from collab_uav_common.config import config_path
 from collab_uav_sim.bringup import ProcessSpec, executable
 from collab_uav_sim.scenario import Scenario
 
 SEPARATION_MIN_M = 1.5
+SIM_STARTUP_GRACE_S = 30.0  # = the simulator's startup_timeout_s (simulator_node)
 SEPARATION_SLACK_M = 0.5
 GEOFENCE_MIN_M = (-5.0, -5.0, -0.5)
 GEOFENCE_MAX_M = (5.0, 5.0, 3.0)
@@ -40,6 +47,15 @@ def _list(values) -> str:
     return '[' + ','.join(f'{float(v)!r}' for v in values) + ']'
 
 
+def _param_text(value: object) -> str:
+    """A ``--ros-args -p`` value: booleans lower case, lists and tuples as YAML lists."""
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, (list, tuple)):
+        return '[' + ','.join(_param_text(v) for v in value) + ']'
+    return str(value)
+
+
 def load_length_m(scenario: Scenario) -> float:
     """Length [m] of the simulated load (config/sim.yaml and the scenario's ``sim:``)."""
     from collab_uav_sim.sim_setup import scenario_sim_config
@@ -47,11 +63,15 @@ def load_length_m(scenario: Scenario) -> float:
 
 
 def safety_specs(scenario: Scenario, over_wire: bool = False,
-                 estimator: bool = False) -> list[ProcessSpec]:
+                 estimator: bool = False,
+                 overrides: Mapping[str, object] | None = None) -> list[ProcessSpec]:
     """The safety supervisor process for ``scenario`` (one spec, named ``safety_supervisor``).
 
     ``over_wire``: the mission flies through ardrone_bridge processes (keep the link check);
-    ``estimator``: enable the estimator check (camera scenarios only; see the module doc).
+    ``estimator``: enable the estimator check (camera scenarios only; see the module doc);
+    ``overrides``: more parameters, ``name -> value`` (``bool`` as ``true``/``false``, lists as
+    ``[a,b]``, anything else by ``str``), given after the ones above so they win, e.g.
+    ``{'battery_enabled': False}`` for a "failsafe disabled → no action" control run.
     """
     camera = estimator and scenario.relative_state == 'camera'
     args = ['--params-file', str(config_path('safety_supervisor')),
@@ -60,8 +80,11 @@ def safety_specs(scenario: Scenario, over_wire: bool = False,
             '-p', f'estimator_enabled:={"true" if camera else "false"}',
             '-p', f'link_enabled:={"true" if over_wire else "false"}',
             '-p', 'future_tolerance_s:=0.1',
+            '-p', f'startup_grace_s:={SIM_STARTUP_GRACE_S}',
             '-p', f'separation_min_m:={SEPARATION_MIN_M}',
             '-p', f'separation_max_m:={load_length_m(scenario) + SEPARATION_SLACK_M}',
             '-p', 'geofence_min_m:=' + _list(GEOFENCE_MIN_M),
             '-p', 'geofence_max_m:=' + _list(GEOFENCE_MAX_M)]
+    for name, value in (overrides or {}).items():
+        args += ['-p', f'{name}:={_param_text(value)}']
     return [ProcessSpec('safety_supervisor', executable('safety_supervisor'), args)]
