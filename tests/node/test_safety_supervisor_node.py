@@ -245,6 +245,8 @@ def test_a_command_stream_that_loses_its_writer_holds_at_once(supervisor):
     settle_healthy(node, h, ex)
     assert node.writers_lost() == frozenset()
     controller.destroy_publisher(writer)
+    assert spin_until(ex, lambda: node.writers_lost() == frozenset({'/rear/cmd_vel'}))
+    steady.t += 2 * node.config.lease_confirm_s  # it stays lost long enough to count
     assert spin_until(ex, lambda: h.actions[-1] == 'hold')
     assert node.writers_lost() == frozenset({'/rear/cmd_vel'})
     assert any('/rear/cmd_vel' in r and 'lease' in r for r in node.supervisor.reasons)

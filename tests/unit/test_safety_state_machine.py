@@ -254,11 +254,23 @@ def test_case17_lost_writer_lease_holds_at_once_and_lands_2s_later_while_heartbe
     def inputs(t):
         return healthy(writers_lost=frozenset({topic}) if t >= crash else frozenset())
     trace, sup = run(inputs, 5.0)
-    # the heartbeats are still fresh: only the lease says the node is gone
-    assert first_time(trace, HOLD) == pytest.approx(crash, abs=0.011)
-    assert first_time(trace, LAND_BOTH) == pytest.approx(crash + CFG.node_lost_land_after_s,
+    # the heartbeats are still fresh: only the lease says the node is gone (once it has stayed
+    # lost for lease_confirm_s)
+    acts = crash + CFG.lease_confirm_s
+    assert first_time(trace, HOLD) == pytest.approx(acts, abs=0.011)
+    assert first_time(trace, LAND_BOTH) == pytest.approx(acts + CFG.node_lost_land_after_s,
                                                          abs=0.011)
     assert any(topic in r for r in sup.reasons)
+
+
+def test_a_lease_lost_for_less_than_the_confirmation_time_gives_no_action():
+    topic = CFG.liveliness_topics[0]
+    blip = (1.0, 1.0 + 0.5 * CFG.lease_confirm_s)
+
+    def inputs(t):
+        return healthy(writers_lost=frozenset({topic}) if blip[0] <= t < blip[1] else frozenset())
+    trace, _ = run(inputs, 3.0)
+    assert actions(trace) == {NONE}
 
 
 def test_a_lost_lease_of_an_unwatched_topic_or_with_liveliness_disabled_gives_no_action():

@@ -126,7 +126,11 @@ class SafetyConfig:
     liveliness_topics: list[str] = param(
         ['/front/cmd_vel', '/rear/cmd_vel'],
         'command streams whose DDS liveliness lease is watched: every writer lost = its node '
-        'crashed (reacts in about one 0.3 s lease, not a heartbeat timeout)')
+        'crashed (reacts in about one 0.25 s lease, not a heartbeat timeout)')
+    lease_confirm_s: float = param(0.05, 'a lost liveliness lease must stay lost this long before '
+                                   'it acts (a 41 ms loss-and-return was seen once at start-up '
+                                   'with the load average at 5 on two cores)', unit='s', low=0.0,
+                                   high=5.0)
     node_lost_land_after_s: float = param(2.0, 'a required node lost this long gives a land',
                                           unit='s', low=0.0, high=600.0)
     # --- battery (case 21)
@@ -496,7 +500,8 @@ class SafetySupervisor:
             if topic in inputs.writers_lost:
                 out.append(_Condition(f'liveliness:{topic}', 'liveliness',
                                       f'liveliness: the writer of {topic} lost its lease '
-                                      f'(its process is gone)', c.node_lost_land_after_s))
+                                      f'(its process is gone)', c.node_lost_land_after_s,
+                                      confirm_s=c.lease_confirm_s))
         return out
 
     def _battery(self, name: str, drone: DroneInputs) -> list[_Condition]:

@@ -28,8 +28,9 @@
     # --- liveliness (case 17): diagnostic status-name prefixes of required nodes
     required_nodes: ['/front/front_autopilot', '/rear/rear_controller']
     heartbeat_timeout_s: 2.5
-    # command streams whose DDS liveliness lease (0.3 s) is watched: a crash is seen in ~0.2 s
+    # command streams whose DDS liveliness lease (0.25 s) is watched: a crash is seen in ~0.3 s
     liveliness_topics: ['/front/cmd_vel', '/rear/cmd_vel']
+    lease_confirm_s: 0.05        # a lost lease acts once it has stayed lost this long
     node_lost_land_after_s: 2.0
     # --- battery (case 21)
     battery_warn_percent: 20.0

@@ -7,8 +7,8 @@
 | STATE      | estimator and simulator state              | reliable, depth 10                            |
 | STATE_OUT  | publishing a controller's state input      | STATE, offers a 0.1 s deadline                |
 | COMMAND    | cmd_vel, takeoff/land/reset, references    | reliable, depth 10: a dropped stop matters    |
-| COMMAND_STREAM | publishing cmd_vel from a controller   | COMMAND + automatic liveliness, lease 0.3 s   |
-| LIVELINESS_WATCH | the supervisor's liveliness watch    | COMMAND + requested lease 0.3 s               |
+| COMMAND_STREAM | publishing cmd_vel from a controller   | COMMAND + automatic liveliness, lease 0.25 s  |
+| LIVELINESS_WATCH | the supervisor's liveliness watch    | COMMAND + requested lease 0.25 s              |
 | LATCHED    | calibration, static info                   | reliable, transient local, depth 1            |
 | CLOCK      | /clock                                     | reliable, depth 10 (rclpy's time source uses it)|
 """
@@ -49,12 +49,14 @@ COMMAND = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                      reliability=ReliabilityPolicy.RELIABLE)
 # A controller's command stream carries a DDS liveliness lease: when its process dies (kill -9,
 # an exception that ends it), the middleware itself tells the safety supervisor within about one
-# lease (measured with the Jazzy wheels: 0.15-0.22 s after SIGKILL for 0.3 s; none lost in 40 s
-# with four CPU hogs on two cores), long before the 1 Hz diagnostics heartbeat would (case 17).
+# lease (measured with the Jazzy wheels: 0.15-0.22 s after SIGKILL for a 0.3 s lease; none lost
+# in 40 s with four CPU hogs on two cores), long before the 1 Hz diagnostics heartbeat would
+# (case 17). 0.25 s leaves the supervisor's confirmation (lease_confirm_s) and its 2 s land inside
+# the case's bounds.
 # AUTOMATIC liveliness is asserted by the DDS threads, so a busy Python thread does not lose it;
 # a hung node is the heartbeat's job. Subscribers that request no lease (the bridge, the
 # simulator, the recorder) stay compatible: an offered lease only has to be <= the requested one.
-LIVELINESS_LEASE_S = 0.3
+LIVELINESS_LEASE_S = 0.25
 COMMAND_STREAM = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                             reliability=ReliabilityPolicy.RELIABLE,
                             liveliness=LivelinessPolicy.AUTOMATIC,
