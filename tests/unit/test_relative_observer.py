@@ -97,8 +97,11 @@ SIGMA_V, SIGMA_B, SIGMA_X = 0.1, 0.05, 0.03
 
 
 def simulate(seed, fix_rate=30.0, compensate=True, duration=15.0, latency=0.1,
-             settle=3.0, outlier_at=None, loss=None, loss_drift=None, observer=None):
+             settle=3.0, outlier_at=None, loss=None, loss_drift=None, observer=None,
+             gyro_noise=0.0):
     """Leader and follower moving in the plane, rear yawing; flow bias; 3 cm fixes, 100 ms late.
+
+    ``gyro_noise`` [rad/s]: white noise on the yaw rate given to the observer, per flow sample.
 
     Returns (times, truth p, truth b, estimates, covariances, observer, counters snapshot).
     """
@@ -123,7 +126,8 @@ def simulate(seed, fix_rate=30.0, compensate=True, duration=15.0, latency=0.1,
         rot_ib = rot(psi)
         p_true = rot_ib.T @ (p_f - p_r)
         b_true = rot_ib.T @ v_f + beta
-        obs.predict(t, rot_ib.T @ v_r + beta + rng.normal(0.0, SIGMA_V, 2), r)
+        gyro = r + (rng.normal(0.0, gyro_noise) if gyro_noise > 0.0 else 0.0)
+        obs.predict(t, rot_ib.T @ v_r + beta + rng.normal(0.0, SIGMA_V, 2), gyro)
         visible = loss is None or not (loss[0] <= t < loss[1])
         if k % n_fix == 0 and visible:
             y = p_true + rng.normal(0.0, SIGMA_X, 2)
@@ -210,6 +214,155 @@ def test_noise_free_fixes_between_flow_samples_are_tracked_exactly():
             assert obs.update(t_img, truth(t_img)) == FixOutcome.ACCEPTED
     np.testing.assert_allclose(obs.position, truth(9.99), atol=1e-6)
     np.testing.assert_allclose(obs.bias, v_front, atol=1e-5)
+
+
+# --- honest reported covariance: gyro noise, correlated fix error, adaptive bias noise -----------
+
+def _band(runs: int, dof: int) -> tuple[float, float]:
+    lo, hi = scipy.stats.chi2.ppf([0.025, 0.975], runs * dof) / runs
+    return float(lo), float(hi)
+
+
+def test_yaw_rate_noise_of_the_body_rotation_is_in_the_reported_covariance():
+    """A noisy gyro rotates the front position across the line of sight (|p| · yaw error): with
+    its density configured the filter stays consistent, without it is overconfident."""
+    runs, sigma_r = 12, 0.3  # rad/s per 60 Hz sample: 0.75 m/s across the line of sight at 2.5 m
+    base = BiasObserverConfig(input_period=1 / FLOW_RATE, fix_period=1 / 30,
+                              input_noise_std=SIGMA_V, bias_walk_std=SIGMA_B,
+                              measurement_noise_std=SIGMA_X, latency=0.1)
+    modelled = replace(base, yaw_rate_noise_density=sigma_r * math.sqrt(1 / FLOW_RATE))
+    lo, hi = _band(runs, 4)
+    means = []
+    for cfg in (modelled, base):
+        results = [simulate(seed, observer=RelativePositionObserver(cfg), gyro_noise=sigma_r,
+                            duration=10.0) for seed in range(runs)]
+        means.append(nees_and_rms(results)[0].mean())
+    assert lo < means[0] < hi, (means, lo, hi)
+    assert means[1] > 2.0 * hi, means
+
+
+def _still_target(seed: int, correlated_fraction: float, sigma_c: float = 0.004,
+                  sigma_w: float = 0.002) -> float:
+    """Position NEES after 5 s of fixes with a constant per-run error (sigma_c) plus white noise
+    (sigma_w), the fix covariance being the total; flow 60 Hz, fixes 30 Hz."""
+    rng = np.random.default_rng(seed)
+    cfg = BiasObserverConfig(input_period=1 / 60, fix_period=1 / 30, input_noise_std=0.03,
+                             bias_walk_std=0.05, measurement_noise_std=0.005,
+                             fix_correlated_fraction=correlated_fraction)
+    obs = RelativePositionObserver(cfg)
+    p, offset = np.array([2.5, 0.2]), rng.normal(0.0, sigma_c, 2)
+    r = (sigma_c ** 2 + sigma_w ** 2) * np.eye(2)
+    for k in range(300):
+        obs.predict(k / 60, rng.normal(0.0, 0.03, 2), 0.0)
+        if k % 2 == 0:
+            obs.update(k / 60, p + offset + rng.normal(0.0, sigma_w, 2), r)
+    e = obs.position - p
+    return float(e @ np.linalg.solve(obs.covariance[:2, :2], e))
+
+
+def test_correlated_fix_error_is_reported_as_a_consider_term():
+    """A fix error that does not average out (pose-dependent RPnP error) passes to the estimate
+    (T(1) = 1): reported as a consider term the covariance covers it; fused as white noise the
+    filter averages it away on paper and is overconfident."""
+    runs = 30
+    lo, hi = _band(runs, 2)
+    share = 0.004 ** 2 / (0.004 ** 2 + 0.002 ** 2)
+    consider = np.mean([_still_target(seed, share) for seed in range(runs)])
+    white = np.mean([_still_target(seed, 0.0) for seed in range(runs)])
+    assert lo < consider < hi, (consider, lo, hi)
+    assert white > hi, white
+
+
+def _leader_manoeuvre(seed: int, adaptive: bool, duration: float = 14.0):
+    """Leader at constant velocity, 1 s of 1.1 m/s² acceleration from t = 5 s, then constant
+    again; paper-like gains (σ_v 0.03 at 60 Hz, σ_b 0.05, σ_x 3 cm), 1 cm fixes at 30 Hz.
+    Returns times, the adapted bias walk (sqrt of its largest eigenvalue) and the position NEES."""
+    rng = np.random.default_rng(seed)
+    dt = 1 / 60
+    cfg = BiasObserverConfig(input_period=dt, fix_period=1 / 30, input_noise_std=0.03,
+                             bias_walk_std=0.05, measurement_noise_std=0.03,
+                             adaptive_bias_noise=adaptive, bias_walk_rest_std=0.01)
+    obs = RelativePositionObserver(cfg)
+    p_f, v_f, p_r = np.array([2.5, 0.1]), np.array([0.1, 0.0]), np.zeros(2)
+    flow_bias = rng.normal(0.0, 0.02, 2)
+    log_t, log_q, log_nees = [], [], []
+    for k in range(int(duration / dt)):
+        t = k * dt
+        v_r = np.array([0.1 * math.sin(0.5 * t), 0.05 * math.cos(0.3 * t)])
+        obs.predict(t, v_r + flow_bias + rng.normal(0.0, 0.03, 2), 0.0)
+        if k % 2 == 0:
+            obs.update(t, p_f - p_r + rng.normal(0.0, 0.01, 2), 0.01 ** 2 * np.eye(2))
+        e = (p_f - p_r) - obs.position
+        log_t.append(t)
+        log_q.append(math.sqrt(np.linalg.eigvalsh(obs.adapted_bias_walk)[-1]))
+        log_nees.append(float(e @ np.linalg.solve(obs.covariance[:2, :2], e)))
+        a = np.array([1.0, -0.5]) if 5.0 <= t < 6.0 else np.zeros(2)
+        p_f = p_f + dt * v_f + 0.5 * dt * dt * a
+        v_f = v_f + dt * a
+        p_r = p_r + dt * v_r
+    return np.array(log_t), np.array(log_q), np.array(log_nees)
+
+
+def test_adaptive_bias_noise_rises_under_a_leader_manoeuvre_and_returns_at_rest():
+    seeds = range(6)
+    adaptive = [_leader_manoeuvre(seed, True) for seed in seeds]
+    fixed = [_leader_manoeuvre(seed, False) for seed in seeds]
+    t = adaptive[0][0]
+    q = np.array([run[1] for run in adaptive])
+    before, during, after = (t >= 3) & (t < 5), (t >= 5.5) & (t < 7), (t >= 11)
+    # At rest the innovations show nothing more than the rest-level walk (0.01 m/s/√s) ...
+    assert np.max(q[:, before]) == pytest.approx(0.01, abs=1e-9)
+    # ... under the manoeuvre the matched walk rises well above the design's 0.05 ...
+    assert np.min(np.max(q[:, during], axis=1)) > 0.3
+    # ... and it comes back once the leader flies straight again.
+    assert np.mean(q[:, after]) < 0.1 * np.mean(q[:, during])
+    # The reported covariance follows the lag: far smaller NEES than the fixed random walk's.
+    nees_adaptive = np.mean([run[2][during] for run in adaptive])
+    nees_fixed = np.mean([run[2][during] for run in fixed])
+    assert nees_adaptive < 0.5 * nees_fixed, (nees_adaptive, nees_fixed)
+    assert nees_adaptive < 4.0
+
+
+def test_monte_carlo_with_adaptive_bias_noise():
+    """Random-walk leader (σ_b = 0.05): with the rest level right the adaptive filter stays
+    consistent; with it 10x too small the reported position covariance is still consistent,
+    where the fixed filter with that walk is far overconfident."""
+    runs = 12
+    lo4, hi4 = _band(runs, 4)
+    _, hi2 = _band(runs, 2)
+
+    base = BiasObserverConfig(input_period=1 / FLOW_RATE, fix_period=1 / 30,
+                              input_noise_std=SIGMA_V, bias_walk_std=SIGMA_B,
+                              measurement_noise_std=SIGMA_X, latency=0.1)
+
+    def run(**changes):
+        cfg = replace(base, **changes)
+        results = [simulate(seed, observer=RelativePositionObserver(cfg), duration=10.0)
+                   for seed in range(runs)]
+        full = nees_and_rms(results)[0].mean()
+        position = np.mean([np.einsum('ki,kij,kj->k', p - x[:, :2],
+                                      np.linalg.inv(cov[:, :2, :2]), p - x[:, :2]).mean()
+                            for _, p, _, x, cov, _, _ in results])
+        return full, position
+
+    right, _ = run(adaptive_bias_noise=True, bias_walk_rest_std=SIGMA_B)
+    assert lo4 < right < hi4, (right, lo4, hi4)
+    _, low_rest = run(adaptive_bias_noise=True, bias_walk_rest_std=0.1 * SIGMA_B)
+    assert low_rest < hi2, (low_rest, hi2)
+    _, fixed_low = run(bias_walk_std=0.1 * SIGMA_B)
+    assert fixed_low > 3.0 * hi2, fixed_low
+
+
+def test_fix_covariance_scale_multiplies_the_supplied_covariance():
+    r = np.diag([0.02 ** 2, 0.03 ** 2])
+    variances = []
+    for scale in (1.0, 0.25):
+        obs = RelativePositionObserver(BiasObserverConfig(fix_covariance_scale=scale))
+        obs.predict(0.0, np.zeros(2), 0.0)
+        obs.update(0.0, np.array([2.5, 0.0]), r)  # first fix: Kalman gain, P_pp ≈ R
+        variances.append(np.diag(obs.covariance)[:2])
+    np.testing.assert_allclose(variances[0], np.diag(r), rtol=1e-3)
+    np.testing.assert_allclose(variances[1], 0.25 * np.diag(r), rtol=1e-3)
 
 
 # --- target loss, outliers, re-acquisition -------------------------------------------------------
@@ -403,6 +556,13 @@ def test_observer_config_is_validated():
         replace(BiasObserverConfig(), measurement_noise_std=-0.01)
     with pytest.raises(ConfigError):
         replace(BiasObserverConfig(), gate_probability=1.0)
+    with pytest.raises(ConfigError):
+        replace(BiasObserverConfig(), fix_correlated_fraction=1.0)
+    with pytest.raises(ConfigError):
+        replace(BiasObserverConfig(), yaw_rate_noise_density=-1e-3)
+    with pytest.raises(ConfigError):
+        replace(BiasObserverConfig(), adaptive_bias_noise=True, bias_walk_rest_std=0.5,
+                max_bias_walk_std=0.2)
     # Inputs slower than fixes (navdata demo mode 15 Hz, camera 30 Hz): designed per fix period.
     slow = RelativePositionObserver(replace(BiasObserverConfig(), input_period=1 / 15,
                                             fix_period=1 / 30))

@@ -130,8 +130,11 @@ class BiasObserverConfig:
     input_noise_std: float = param(0.10, 'white noise of one input sample (flow velocity [m/s] or '
                                    'gyro rate [rad/s])')
     bias_walk_std: float = param(0.05, 'bias random walk (leader accelerations + flow bias drift)'
-                                 ' [m/s/sqrt(s) or rad/s/sqrt(s)]')
-    measurement_noise_std: float = param(0.03, 'camera fix noise [m or rad]')
+                                 ' the gains are designed for (and, without adaptive_bias_noise, '
+                                 'the reported covariance uses) [m/s/sqrt(s) or rad/s/sqrt(s)]')
+    measurement_noise_std: float = param(0.03, 'camera fix noise the gains are designed for, and '
+                                         'the fix covariance when a fix comes without one '
+                                         '[m or rad]')
     initial_bias_std: float = param(0.5, 'initial / re-acquisition bias uncertainty')
     latency: float = param(0.10, 'nominal camera latency (informative; fixes carry their stamp)',
                            unit='s', low=0.0)
@@ -149,12 +152,47 @@ class BiasObserverConfig:
         'steady-state value (re-acquisition after a loss), the steady-state gain otherwise',
         low=1.0)
     wrap_angle: bool = param(False, 'the observed quantity is an angle (wrap to (-pi, pi])')
+    yaw_rate_noise_density: float = param(
+        0.0, 'position observer only: white-noise density of the rear yaw rate that rotates the '
+        'body axes (sigma_gyro * sqrt(gyro sample period) for a rate held between samples); it '
+        'moves the front position across the line of sight by |p| * yaw error. 0 = not modelled',
+        unit='rad/sqrt(s)', low=0.0)
+    fix_covariance_scale: float = param(
+        1.0, 'multiplies the covariance that comes with a fix (the vision pipeline\'s first-order '
+        'RPnP covariance) before it is used; calibrates it to the measured fix error', low=1e-6,
+        high=1e6)
+    fix_correlated_fraction: float = param(
+        0.0, 'share of a fix covariance that is correlated over the filter memory (pose-dependent '
+        'RPnP error: marker rasterisation, calibration): the filter cannot average it, so only '
+        'the rest is fused as white noise and this share is added to the reported position '
+        'covariance (consider term; a constant fix error passes with T(1) = 1)', low=0.0,
+        high=0.95)
+    adaptive_bias_noise: bool = param(
+        False, 'add to the bias random walk the intensity that matches the windowed innovation '
+        'covariance (covariance matching for the fixed gains): the reported covariance follows '
+        'the leader\'s accelerations; the gains stay the steady-state design')
+    bias_walk_rest_std: float = param(
+        0.01, 'with adaptive_bias_noise: the bias random walk of the reported covariance when the '
+        'innovations show nothing more (flow-bias drift, hover jitter of the leader); '
+        'bias_walk_std still sets the steady-state gains [m/s/sqrt(s) or rad/s/sqrt(s)]')
+    adaptation_time_constant: float = param(
+        0.3, 'time constant of the exponentially weighted innovation covariance', unit='s',
+        low=1e-3, high=60.0)
+    max_bias_walk_std: float = param(
+        2.0, 'upper bound of the adapted bias random walk [m/s/sqrt(s) or rad/s/sqrt(s)]')
 
     def __post_init__(self) -> None:
         _positive(self, 'input_period', 'fix_period', 'input_noise_std', 'bias_walk_std',
                   'measurement_noise_std', 'initial_bias_std', 'buffer_duration',
-                  'degraded_timeout', 'reacquire_spread', 'kalman_gain_variance_ratio')
-        _non_negative(self, 'latency')
+                  'degraded_timeout', 'reacquire_spread', 'kalman_gain_variance_ratio',
+                  'fix_covariance_scale', 'adaptation_time_constant', 'max_bias_walk_std',
+                  'bias_walk_rest_std')
+        _non_negative(self, 'latency', 'yaw_rate_noise_density')
+        if not 0.0 <= self.fix_correlated_fraction <= 0.95:
+            raise ConfigError(f'must be in [0, 0.95], got {self.fix_correlated_fraction!r}',
+                              key='fix_correlated_fraction')
+        if self.adaptive_bias_noise and self.max_bias_walk_std < self.bias_walk_rest_std:
+            raise ConfigError('must be at least bias_walk_rest_std', key='max_bias_walk_std')
         _probability(self, 'gate_probability')
         if self.latency_compensation and self.buffer_duration <= self.latency:
             raise ConfigError('must exceed latency so a late fix still finds its state',

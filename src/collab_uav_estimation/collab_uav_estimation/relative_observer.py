@@ -40,6 +40,12 @@ and the buffer is re-propagated to the present.
 Gains: steady-state Kalman gains of the R_k = I design (DARE, :mod:`complementary`). The covariance
 is propagated honestly (Joseph form for the gain actually used); while it is much larger than its
 steady-state value (start-up, re-acquisition after a loss) the time-varying Kalman gain is used.
+
+Reported covariance (docs/estimation.md, "Honest reported covariance"): besides the flow noise and
+the bias walk it can carry the gyro noise of Φ_k (``yaw_rate_noise_density``), a consider term
+for the share of the fix error that is correlated over the filter memory
+(``fix_correlated_fraction``), and a bias walk matched to the innovations
+(``adaptive_bias_noise``: the leader's accelerations drive b); none of them changes the gains.
 """
 from __future__ import annotations
 
@@ -48,6 +54,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.linalg
 import scipy.stats
 
 from collab_uav_common.geometry import wrap_angle
@@ -83,6 +90,7 @@ class _Entry:
     p: np.ndarray
     v: np.ndarray
     r: float
+    pb: np.ndarray  # covariance under the configured (base) noise only, see _propagate
 
 
 def _rot2(angle: float) -> np.ndarray:
@@ -118,12 +126,30 @@ class BiasObserver:
         self._r_default = config.measurement_noise_std ** 2 * eye
         self._gate = float(scipy.stats.chi2.ppf(config.gate_probability, dim))
         self._schedule_var = config.kalman_gain_variance_ratio * float(self.design.prior_cov[0, 0])
+        # Covariance matching (adaptive_bias_noise): with the gains fixed, the steady-state prior
+        # position variance is linear in the bias-walk intensity q [(m/s)²/s]; G is its slope,
+        # from the discrete Lyapunov equation of the closed loop over one fix period.
+        a_1, q_1 = accumulate_process_noise(config.input_period, config.fix_period, 0.0, 1.0,
+                                            sign=+1.0)
+        a_cl = a_1 @ (np.eye(2) - self.design.gain @ np.array([[1.0, 0.0]]))
+        self._prior_cov_per_bias_intensity = scipy.linalg.solve_discrete_lyapunov(a_cl, q_1)
+        self._prior_var_per_bias_intensity = float(self._prior_cov_per_bias_intensity[0, 0])
+        # Bias-walk intensity of the reported covariance: the design value, or with adaptation the
+        # rest level plus the matched part (bounded so the total stays below max_bias_walk_std).
+        self._q_bias = (config.bias_walk_rest_std if config.adaptive_bias_noise
+                        else config.bias_walk_std) ** 2
+        self._q_extra_max = config.max_bias_walk_std ** 2 - self._q_bias
         self.counters: dict[str, int] = {
             'fixes_accepted': 0, 'fixes_rejected_outlier': 0, 'fixes_rejected_late': 0,
             'fixes_rejected_invalid': 0, 'reacquisitions': 0, 'inputs_rejected': 0,
             'time_jumps': 0,
         }
         self.last_nis = float('nan')
+        self._innovation_cov = np.zeros((dim, dim))
+        self._base_innovation_cov = np.zeros((dim, dim))
+        self._q_extra = np.zeros((dim, dim))
+        self._last_adapt_t = -math.inf
+        self._consider_cov = np.zeros((dim, dim))
         self._hist: list[_Entry] = []
         self._pending: list[tuple[float, np.ndarray, np.ndarray]] = []
         self._reacquire_slope: tuple[np.ndarray, float] = (np.zeros(dim), 0.0)
@@ -138,9 +164,11 @@ class BiasObserver:
         x = np.zeros(2 * self.dim)
         p = np.diag([_INITIAL_POSITION_VAR] * self.dim
                     + [self.config.initial_bias_std ** 2] * self.dim)
-        self._hist = [] if t is None else [_Entry(t, x, p, np.zeros(self.dim), 0.0)]
+        self._hist = [] if t is None else [_Entry(t, x, p, np.zeros(self.dim), 0.0, p.copy())]
         self._init_x, self._init_p = x, p
         self._pending = []
+        self._reset_adaptation()
+        self._consider_cov = np.zeros((self.dim, self.dim))
         self._last_fix_image_time = -math.inf
         self._last_fix_arrival = -math.inf
         self._degraded = True
@@ -149,6 +177,19 @@ class BiasObserver:
     def time(self) -> float:
         """Time of the current estimate [s] (NaN before the first input)."""
         return self._hist[-1].t if self._hist else float('nan')
+
+    def _reset_adaptation(self) -> None:
+        self._innovation_cov = np.zeros((self.dim, self.dim))
+        self._base_innovation_cov = np.zeros((self.dim, self.dim))
+        self._q_extra = np.zeros((self.dim, self.dim))
+        self._last_adapt_t = -math.inf
+
+    @property
+    def adapted_bias_walk(self) -> np.ndarray:
+        """(dim, dim) bias random-walk intensity of the reported covariance [(m/s)²/s or
+        (rad/s)²/s]: σ_b² I, or with ``adaptive_bias_noise`` the rest level plus the
+        covariance-matched part."""
+        return self._q_bias * np.eye(self.dim) + self._q_extra
 
     def _current(self) -> tuple[np.ndarray, np.ndarray]:
         if not self._hist:
@@ -162,8 +203,12 @@ class BiasObserver:
 
     @property
     def covariance(self) -> np.ndarray:
-        """Current state covariance (2·dim × 2·dim, copy)."""
-        return self._current()[1].copy()
+        """Current state covariance (2·dim × 2·dim, copy), as reported: the filter covariance plus,
+        on the position block, the consider term of the correlated fix error
+        (``fix_correlated_fraction`` of the last accepted fix covariance)."""
+        p = self._current()[1].copy()
+        p[:self.dim, :self.dim] += self._consider_cov
+        return p
 
     @property
     def initialized(self) -> bool:
@@ -188,11 +233,19 @@ class BiasObserver:
         return float(self._steady_gain[0, 0]), float(self._steady_gain[self.dim, 0])
 
     # -- model -----------------------------------------------------------------------------------
-    def _propagate(self, x: np.ndarray, p: np.ndarray, dt: float, v: np.ndarray,
-                   r: float) -> tuple[np.ndarray, np.ndarray]:
+    def _propagate(self, x: np.ndarray, p: np.ndarray, pb: np.ndarray, dt: float,
+                   v: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """State, covariance and base covariance after ``dt`` [s] with input v, yaw rate r.
+
+        Process noise per step: (Δ σ_v)² I on the position (flow white noise), plus, for the
+        position observer, q_ψ Δ (J p)(J p)ᵀ (the yaw-rate noise rotates the front position across
+        the line of sight, J = rotation by +90°); σ_b² Δ I on the bias, plus the adapted part
+        q_extra Δ. ``pb`` is propagated without q_extra: it is the covariance the configured
+        noise alone predicts, against which the innovations are matched.
+        """
         d = self.dim
         if dt <= 0.0:
-            return x, p
+            return x, p, pb
         cfg = self.config
         if d == 2:
             c, s = math.cos(r * dt), -math.sin(r * dt)  # Φ = Rot(−r Δ)
@@ -208,12 +261,17 @@ class BiasObserver:
                 pos = wrap_angle(pos)
             x_new = np.array([pos, x[1]])
             f = np.array([[1.0, dt], [0.0, 1.0]])
-        p_new = f @ p @ f.T
-        qx, qb = (dt * cfg.input_noise_std) ** 2, cfg.bias_walk_std ** 2 * dt
-        for i in range(d):
-            p_new[i, i] += qx
-            p_new[d + i, d + i] += qb
-        return x_new, p_new
+        q = np.zeros((2 * d, 2 * d))
+        q[:d, :d] = (dt * cfg.input_noise_std) ** 2 * np.eye(d)
+        q[d:, d:] = self._q_bias * dt * np.eye(d)
+        if d == 2 and cfg.yaw_rate_noise_density > 0.0:
+            across = np.array([-x_new[1], x_new[0]])  # J p: displacement per radian of yaw
+            q[:2, :2] += cfg.yaw_rate_noise_density ** 2 * dt * np.outer(across, across)
+        pb_new = f @ pb @ f.T + q
+        p_new = f @ p @ f.T + q
+        if self.config.adaptive_bias_noise:
+            p_new[d:, d:] += dt * self._q_extra
+        return x_new, p_new, pb_new
 
     def _innovation(self, y: np.ndarray, x: np.ndarray) -> np.ndarray:
         e = y - x[:self.dim]
@@ -241,7 +299,8 @@ class BiasObserver:
             self.counters['inputs_rejected'] += 1
             return
         if not self._hist:
-            self._hist = [_Entry(t, self._init_x.copy(), self._init_p.copy(), v_arr, yaw_rate)]
+            self._hist = [_Entry(t, self._init_x.copy(), self._init_p.copy(), v_arr, yaw_rate,
+                                 self._init_p.copy())]
             self._update_degraded()
             return
         last = self._hist[-1]
@@ -253,8 +312,8 @@ class BiasObserver:
         if t <= last.t:
             last.v, last.r = v_arr, yaw_rate
             return
-        x, p = self._propagate(last.x, last.p, t - last.t, last.v, last.r)
-        self._hist.append(_Entry(t, x, p, v_arr, yaw_rate))
+        x, p, pb = self._propagate(last.x, last.p, last.pb, t - last.t, last.v, last.r)
+        self._hist.append(_Entry(t, x, p, v_arr, yaw_rate, pb))
         horizon = t - self.config.buffer_duration
         # Keep one entry at or before the horizon so a fix at the horizon still finds its state.
         cut = 0
@@ -277,7 +336,8 @@ class BiasObserver:
         t_image : image timestamp [s], same clock as :meth:`predict`.
         y : dim = 2: front UAV position in rear body axes (FLU x, y) [m]; dim = 1: relative yaw of
             the front UAV w.r.t. the rear UAV [rad].
-        covariance : (dim, dim) fix covariance; default ``measurement_noise_std² I``.
+        covariance : (dim, dim) fix covariance (scaled by ``fix_covariance_scale``); default
+            ``measurement_noise_std² I``.
 
         Returns one of the :class:`FixOutcome` strings. The innovation is gated by a chi-square
         test on e ᵀ S⁻¹ e with S = H P Hᵀ + R; ``reacquire_count`` consecutive gated fixes whose
@@ -285,8 +345,8 @@ class BiasObserver:
         the state to the fix (re-acquisition after a loss longer than the covariance allows).
         """
         y_arr = np.atleast_1d(np.asarray(y, dtype=float)).reshape(-1)
-        r_cov = self._r_default if covariance is None else np.atleast_2d(
-            np.asarray(covariance, dtype=float))
+        r_cov = self._r_default if covariance is None else self.config.fix_covariance_scale * \
+            np.atleast_2d(np.asarray(covariance, dtype=float))
         if (y_arr.shape != (self.dim,) or not np.all(np.isfinite(y_arr))
                 or not math.isfinite(t_image) or r_cov.shape != (self.dim, self.dim)
                 or not np.all(np.isfinite(r_cov))
@@ -305,8 +365,12 @@ class BiasObserver:
         times = [e.t for e in self._hist]
         j = bisect.bisect_right(times, t_fix) - 1
         base = self._hist[j]
-        x, p = self._propagate(base.x, base.p, t_fix - base.t, base.v, base.r)
+        x, p, pb = self._propagate(base.x, base.p, base.pb, t_fix - base.t, base.v, base.r)
         e = self._innovation(y_arr, x)
+        # Gate and adaptation compare the innovation with the whole fix covariance (a correlated
+        # fix error shows in the innovations once the pose moves); the recursion fuses only the
+        # white share, the correlated share is reported as a consider term.
+        r_white = (1.0 - self.config.fix_correlated_fraction) * r_cov
         s = self._h @ p @ self._h.T + r_cov
         nis = float(e @ np.linalg.solve(s, e))
         self.last_nis = nis
@@ -315,20 +379,61 @@ class BiasObserver:
             if outcome != FixOutcome.REACQUIRED:
                 return outcome
             x, p = self._reset_state(x, y_arr, r_cov)
+            pb = p.copy()
+            self._reset_adaptation()
         else:
             self._pending = []
-            x, p = self._apply(x, p, e, s, r_cov)
+            if self.config.adaptive_bias_noise:
+                # The extra part of the prior covariance becomes the steady state of the matched
+                # intensity: P = P_b + M ⊗ q_extra, M the steady prior covariance per unit
+                # intensity. The excess is prior variance that is there now (the innovations
+                # measured it), so it is reported at once; it is not cumulative (no ratchet from
+                # the fluctuation of the estimate), and between fixes q_extra keeps driving the
+                # propagation, so a coasting covariance grows at the adapted rate (after a gap
+                # longer than degraded_timeout that coasted covariance is kept).
+                self._adapt(t_fix, e, self._h @ pb @ self._h.T + r_cov)
+                steady = pb + np.kron(self._prior_cov_per_bias_intensity, self._q_extra)
+                coasted = t_fix - self._last_fix_image_time > self.config.degraded_timeout
+                if not coasted or np.trace(steady) > np.trace(p):
+                    p = steady
+            x, p, pb = self._apply(x, p, pb, e, s, r_white)
+            self._consider_cov = self.config.fix_correlated_fraction * r_cov
             self.counters['fixes_accepted'] += 1
             outcome = FixOutcome.ACCEPTED
-        self._rewrite_history(j, t_fix, x, p)
+        self._rewrite_history(j, t_fix, x, p, pb)
         self._last_fix_image_time = t_fix
         self._last_fix_arrival = t_now
         self._update_degraded()
         return outcome
 
-    def _apply(self, x: np.ndarray, p: np.ndarray, e: np.ndarray, s: np.ndarray,
-               r_cov: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        if float(np.mean(np.diag(p)[:self.dim])) > self._schedule_var:
+    def _adapt(self, t_fix: float, e: np.ndarray, s_base: np.ndarray) -> None:
+        """Covariance matching of the bias random walk from one accepted innovation.
+
+        Exponentially weighted (time constant ``adaptation_time_constant``) innovation covariance
+        C and base-model prediction S_b = H P_b Hᵀ + R. Their positive difference is the prior
+        position variance the configured noise does not explain; with the fixed gains the
+        steady-state prior variance grows by G per unit bias-walk intensity, so
+        q_extra = max(C − S_b, 0) / G (per eigen-direction, bounded by ``max_bias_walk_std``).
+        Open loop (S_b ignores q_extra), so the estimate cannot chase its own output. A bias that
+        changes faster than the random walk allows (the leader accelerating) makes the
+        innovations larger than predicted and raises q_extra; at rest it decays back to zero.
+        """
+        tau = self.config.adaptation_time_constant
+        step = t_fix - self._last_adapt_t if math.isfinite(self._last_adapt_t) else math.inf
+        w = 1.0 - math.exp(-max(step, 0.0) / tau) if math.isfinite(step) else 1.0
+        self._last_adapt_t = t_fix
+        self._innovation_cov = (1.0 - w) * self._innovation_cov + w * np.outer(e, e)
+        self._base_innovation_cov = (1.0 - w) * self._base_innovation_cov + w * s_base
+        excess = self._innovation_cov - self._base_innovation_cov
+        vals, vecs = np.linalg.eigh(0.5 * (excess + excess.T))
+        vals = np.clip(vals / self._prior_var_per_bias_intensity, 0.0, self._q_extra_max)
+        self._q_extra = (vecs * vals) @ vecs.T
+
+    def _apply(self, x: np.ndarray, p: np.ndarray, pb: np.ndarray, e: np.ndarray,
+               s: np.ndarray, r_cov: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        # The schedule looks at the base covariance: start-up and re-acquisition switch to the
+        # Kalman gain, an adapted (manoeuvre) covariance does not change the eq 27 gain law.
+        if float(np.mean(np.diag(pb)[:self.dim])) > self._schedule_var:
             gain = np.linalg.solve(s.T, (p @ self._h.T).T).T  # Kalman gain: fast re-convergence
         else:
             gain = self._steady_gain  # paper eq 27: steady-state gain of the R_k = I design
@@ -337,7 +442,8 @@ class BiasObserver:
             x[0] = wrap_angle(float(x[0]))
         i_kh = np.eye(2 * self.dim) - gain @ self._h
         p = i_kh @ p @ i_kh.T + gain @ r_cov @ gain.T  # Joseph: exact for any gain
-        return x, 0.5 * (p + p.T)
+        pb = i_kh @ pb @ i_kh.T + gain @ r_cov @ gain.T
+        return x, 0.5 * (p + p.T), 0.5 * (pb + pb.T)
 
     def _gated(self, t_fix: float, y: np.ndarray, e: np.ndarray, r_cov: np.ndarray) -> str:
         self.counters['fixes_rejected_outlier'] += 1
@@ -383,9 +489,10 @@ class BiasObserver:
         p_new[d:, d:] = max(slope_var, self.config.bias_walk_std ** 2) * np.eye(d)
         return x_new, p_new
 
-    def _rewrite_history(self, j: int, t_fix: float, x: np.ndarray, p: np.ndarray) -> None:
+    def _rewrite_history(self, j: int, t_fix: float, x: np.ndarray, p: np.ndarray,
+                         pb: np.ndarray) -> None:
         base = self._hist[j]
-        new_entry = _Entry(t_fix, x, p, base.v, base.r)
+        new_entry = _Entry(t_fix, x, p, base.v, base.r, pb)
         if t_fix == base.t:
             self._hist[j] = new_entry
         else:
@@ -393,8 +500,9 @@ class BiasObserver:
             j += 1
         for i in range(j + 1, len(self._hist)):
             prev = self._hist[i - 1]
-            xi, pi = self._propagate(prev.x, prev.p, self._hist[i].t - prev.t, prev.v, prev.r)
-            self._hist[i].x, self._hist[i].p = xi, pi
+            xi, pi, pbi = self._propagate(prev.x, prev.p, prev.pb, self._hist[i].t - prev.t,
+                                          prev.v, prev.r)
+            self._hist[i].x, self._hist[i].p, self._hist[i].pb = xi, pi, pbi
 
 
 class RelativePositionObserver(BiasObserver):

@@ -18,11 +18,12 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
 
+from collab_uav_common.errors import ConfigError
 from collab_uav_estimation.rpnp import (PnPError, PnPSolution, _so3_exp, pose_covariance,
                                         solve_rpnp)
 from collab_uav_estimation.segmentation import Blob, MarkerSegmenter, undistort_points
@@ -357,11 +358,25 @@ class VisionPipeline:
 
     @classmethod
     def from_config(cls, target: str = 'target', camera: str = 'camera_front', hd: bool = False,
-                    use_roi: bool = True) -> VisionPipeline:
-        """Build from ``config/<target>.yaml`` and ``config/<camera>.yaml`` (names or paths)."""
+                    use_roi: bool = True, pixel_sigma_px: float | None = None) -> VisionPipeline:
+        """Build from ``config/<target>.yaml`` and ``config/<camera>.yaml`` (names or paths).
+
+        ``pixel_sigma_px`` [px] overrides the target file's centroid-noise floor
+        (``pose.pixel_sigma_px``) used for the fix covariance; None keeps the file's value. The
+        simulator passes its own, measured, centroid noise: the file's floor is the real camera's
+        and would make the simulated fix covariance far too large (docs/estimation.md).
+        """
+        pose = load_pose_params(target)
+        if pixel_sigma_px is not None:
+            sigma = float(pixel_sigma_px)
+            if not (math.isfinite(sigma) and sigma > 0.0):
+                raise ConfigError('pixel_sigma_px must be a positive number, got '
+                                  f'{pixel_sigma_px!r}', source=str(target),
+                                  key='pose.pixel_sigma_px')
+            pose = replace(pose, pixel_sigma_px=sigma)
         return cls(load_target_model(target), load_camera_model(camera, hd=hd),
                    load_colour_models(target), load_segmentation_params(target),
-                   load_pose_params(target), use_roi=use_roi)
+                   pose, use_roi=use_roi)
 
     def reset(self) -> None:
         """Forget the tracked ROI."""

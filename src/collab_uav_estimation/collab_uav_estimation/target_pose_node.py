@@ -50,6 +50,10 @@ class TargetPoseConfig:
     use_roi: bool = param(True, 'search a window around the last pose first', read_only=True)
     level_with_imu: bool = param(True, 'express fixes in the rear body-yaw frame with the IMU '
                                  'roll and pitch', read_only=True)
+    pixel_sigma_px: float = param(0.0, 'centroid-noise floor of the fix covariance; 0 = the '
+                                  "target file's pose.pixel_sigma_px (the real camera's). "
+                                  "Simulated missions pass the simulator's measured value",
+                                  unit='px', low=0.0, high=10.0, read_only=True)
     frame_period_s: float = param(1.0 / 30.0, 'nominal camera period (for dropped-frame '
                                   'counting)', unit='s', low=1e-3, high=1.0)
     diagnostics_period_s: float = param(1.0, 'diagnostics period (steady clock)', unit='s',
@@ -62,8 +66,9 @@ class TargetPoseNode(Node):
     def __init__(self, **kwargs):
         super().__init__('target_pose_estimator', **kwargs)
         self.config = c = declare_config(self, TargetPoseConfig)
-        self.pipeline = VisionPipeline.from_config(c.target_file, c.camera_file, hd=c.camera_hd,
-                                                   use_roi=c.use_roi)
+        self.pipeline = VisionPipeline.from_config(
+            c.target_file, c.camera_file, hd=c.camera_hd, use_roi=c.use_roi,
+            pixel_sigma_px=c.pixel_sigma_px if c.pixel_sigma_px > 0.0 else None)
         self.frame_id = self.get_namespace().strip('/') + '/base_link'
         self.pose_pub = self.create_publisher(PoseWithCovarianceStamped, 'target_pose',
                                               qos.STATE)

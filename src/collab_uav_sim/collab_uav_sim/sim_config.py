@@ -155,6 +155,16 @@ class MocapConfig:
 
 
 @dataclass(frozen=True)
+class CameraConfig:
+    """Front camera (rendered by ``collab_uav_sim.camera_render``, 640x360): ``centroid_sigma_px``
+    is the effective per-axis centroid error [px] of the rendered markers as the vision pipeline
+    segments them (measured, see sim.yaml); simulated missions give it to the camera pipeline as
+    its centroid-noise floor so the fix covariance describes the simulated fix error."""
+
+    centroid_sigma_px: float = 0.06
+
+
+@dataclass(frozen=True)
 class SensorsConfig:
     """All sensors; navdata_mode 'full' (IMU 200 Hz), 'demo' (15 Hz) or 'period' (one sample
     per control period, stamped at the period's time: what a controller polling navdata every
@@ -166,6 +176,7 @@ class SensorsConfig:
     ultrasound: UltrasoundConfig = field(default_factory=UltrasoundConfig)
     battery: BatteryConfig = field(default_factory=BatteryConfig)
     mocap: MocapConfig = field(default_factory=MocapConfig)
+    camera: CameraConfig = field(default_factory=CameraConfig)
 
     @property
     def imu_rate_hz(self) -> float:
@@ -220,6 +231,7 @@ class SimConfig:
             'sensors.optical_flow.rate_hz': self.sensors.optical_flow.rate_hz,
             'sensors.battery.rate_hz': self.sensors.battery.rate_hz,
             'sensors.mocap.period': self.sensors.mocap.period,
+            'sensors.camera.centroid_sigma_px': self.sensors.camera.centroid_sigma_px,
         }
         for u in self.uavs:
             positive[f'uavs.{u.name}.link_length'] = u.link_length
@@ -341,7 +353,7 @@ def sim_config_from_mapping(data: dict[str, Any], source: str = '<mapping>') -> 
     parts = {}
     for name, cls in (('imu', ImuConfig), ('optical_flow', OpticalFlowConfig),
                       ('ultrasound', UltrasoundConfig), ('battery', BatteryConfig),
-                      ('mocap', MocapConfig)):
+                      ('mocap', MocapConfig), ('camera', CameraConfig)):
         parts[name] = _build(cls, sens.pop(name, None), source, f'sensors.{name}.')
     sensors = replace(_build(SensorsConfig, sens, source, 'sensors.'), **parts)
     uavs_raw = data.get('uavs')

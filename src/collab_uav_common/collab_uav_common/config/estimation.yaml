@@ -41,13 +41,25 @@ state:
   initial_position_std: 0.05   # m
   max_gap: 1.0                 # s
 
-# Relative position observer, paper eqs 26-28 (reference vision_filters.md §3.2).
+# Relative position observer, paper eqs 26-28 (reference vision_filters.md §3.2), docs/estimation.md §2.
+# These are the values for the real AR.Drone 2.0 (reference vision_filters.md: flow 0.1 m/s, RPnP
+# 3 cm at 2-2.5 m, bias walk 0.05); simulated missions use config/estimation_sim.yaml, tuned to the
+# simulator's sensor models.
 relative_position:
   input_period: 0.0333333333   # s, optical-flow prediction period
   fix_period: 0.0333333333     # s, camera period the steady-state gains are designed for
   input_noise_std: 0.1         # m/s per flow sample
+  # Steady-state gains (eq 27, DARE): designed for these two values.
   bias_walk_std: 0.05          # m/s/sqrt(s), leader accelerations + flow-bias drift
   measurement_noise_std: 0.03  # m, RPnP x/y at 2-2.5 m
+  # Reported covariance: Joseph form for the gain used, with the noise that really drives it.
+  yaw_rate_noise_density: 0.00255  # rad/sqrt(s): gyro noise seen by the relative position (the simulator's; measure yours)
+  fix_covariance_scale: 1.0    # the pipeline covariance is used as it comes (calibrate pose.pixel_sigma_px)
+  fix_correlated_fraction: 0.7 # RPnP error is pose-dependent (marker rasterisation): lag-1 autocorr. 0.7
+  adaptive_bias_noise: true    # innovation covariance matching of the bias walk (leader manoeuvres)
+  bias_walk_rest_std: 0.01     # m/s/sqrt(s), flow-bias drift (sim 0.005) and hover jitter
+  adaptation_time_constant: 0.3  # s
+  max_bias_walk_std: 2.0       # m/s/sqrt(s)
   initial_bias_std: 0.5        # m/s
   latency: 0.1                 # s (informative: fixes carry their image stamp)
   latency_compensation: true

@@ -19,5 +19,8 @@
     camera_hd: false
     use_roi: true
     level_with_imu: true
+    pixel_sigma_px: 0.0          # px, centroid-noise floor of the fix covariance; 0 = target.yaml
+                                 # pose.pixel_sigma_px (real camera). Simulated missions override
+                                 # it: sim.yaml sensors.camera.centroid_sigma_px (estimation_specs)
     frame_period_s: 0.0333333333
     diagnostics_period_s: 1.0

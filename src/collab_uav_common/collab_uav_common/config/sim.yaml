@@ -83,3 +83,14 @@ sensors:
     period: 0.065                 # s (Qualisys at the control period, paper §7.1)
     position_noise: 0.001         # m
     attitude_noise: 0.002         # rad
+  camera:                         # front camera frames (collab_uav_sim.camera_render, 640x360)
+    centroid_sigma_px: 0.06       # px, per axis: RMS of (segmented blob centroid - projected
+                                  # marker centre) over 6000 markers of 1000 frames rendered at
+                                  # random poses around the 2.5 m geometry (+-15 cm, +-3 deg):
+                                  # 0.059 / 0.061 px (0.058 px with the pixel noise off: mostly
+                                  # rasterisation, a function of the pose). The fix error it
+                                  # implies through the pose Jacobian matches the measured one
+                                  # (0.062 / 0.057 px). Simulated missions pass it to
+                                  # target_pose_estimator as pixel_sigma_px (target.yaml's 0.5 px
+                                  # is the real camera's). Re-measured by a unit test
+                                  # (tests/unit/test_observer_sim_in_loop.py); docs/estimation.md.
