@@ -14,15 +14,21 @@ os.environ.setdefault('RCUTILS_LOGGING_BUFFERED_STREAM', '0')
 # Domain ids for tests that each need a graph of their own (valid Linux DDS ports: ids 0-101).
 _DOMAIN_BASE = int(os.environ['ROS_DOMAIN_ID'])
 _domain_ids = itertools.cycle(range(1, 100))
-_skip = {_DOMAIN_BASE}
+_given: list[int] = []  # ids handed out this session, oldest first
+_RECENT_KEPT = 20       # never reuse one of the last 20: their processes may still be leaving
 
 
 def next_domain_id() -> int:
-    """A DDS domain id that no other test of this session is using."""
+    """A DDS domain id that no recent test of this session is using.
+
+    Ids are handed out once each; when the 99 of them are used up (the suite has more graph tests
+    than that), the oldest ones are reused, never the last 20 nor the session's own."""
+    if len(set(_given)) >= 98:
+        del _given[:len(_given) - _RECENT_KEPT]
     while True:
         candidate = (next(_domain_ids) + os.getpid()) % 100 + 1
-        if candidate not in _skip:
-            _skip.add(candidate)
+        if candidate != _DOMAIN_BASE and candidate not in _given:
+            _given.append(candidate)
             return candidate
 
 

@@ -29,25 +29,34 @@ LOAD_SLACK_MAX_M = 4.5  # load length 4.0 m + 0.5 m slack
 
 
 def mission_specs(scenario_name: str, out: Path, duration_s: float,
-                  supervisor: bool = True) -> list[ProcessSpec]:
-    """The processes of a mission, as the runner starts them (estimators, supervisor added)."""
+                  supervisor: bool = True,
+                  supervisor_overrides: dict[str, object] | None = None) -> list[ProcessSpec]:
+    """The processes of a mission, as the runner starts them (estimators, supervisor added).
+
+    ``supervisor_overrides``: parameters of the safety supervisor to change (safety_specs'
+    ``overrides``), e.g. ``{'battery_enabled': False}``."""
     scenario = load_scenario(scenario_name)
     args = argparse.Namespace(realtime=False, record_images=False)
     specs = graph_specs(scenario, out, args, duration_s, scenario.seed)
     names = {s.name for s in specs}
     specs += [s for s in estimation_specs(scenario) if s.name not in names]
+    if supervisor_overrides and 'safety_supervisor' in names:
+        raise ValueError('the mission runner starts the supervisor: apply the overrides there')
     if supervisor and 'safety_supervisor' not in names:
-        specs += safety_specs(scenario)
+        specs += safety_specs(scenario, overrides=supervisor_overrides)
     elif not supervisor:
         specs = [s for s in specs if s.name != 'safety_supervisor']
     return specs
 
 
 def fly(specs: list[ProcessSpec], out: Path, domain_id: int, timeout_s: float = 120.0,
-        during: Callable[[Graph, float], None] | None = None) -> tuple[Path, dict[str, int]]:
+        during: Callable[[Graph, float], None] | None = None,
+        until: Callable[[], bool] | None = None) -> tuple[Path, dict[str, int]]:
     """Run ``specs`` until the simulator logs the end; return (bag folder, exit codes).
 
-    ``during(graph, elapsed_s)`` is called every 0.1 s (fault actions of a test)."""
+    ``during(graph, elapsed_s)`` is called every 0.1 s (fault actions of a test); ``until()``,
+    checked as often, ends the flight early when it returns True (a test that has seen what it
+    waits for: the scenario's duration is then only an upper bound)."""
     from collab_uav_common.config import config_dir
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
                FASTRTPS_DEFAULT_PROFILES_FILE=str(config_dir() / 'fastdds_shm.xml'))
@@ -58,6 +67,8 @@ def fly(specs: list[ProcessSpec], out: Path, domain_id: int, timeout_s: float = 
     try:
         graph.start()
         while 'scenario complete' not in (log.read_text() if log.is_file() else ''):
+            if until is not None and until():
+                break
             if during is not None:
                 during(graph, time.monotonic() - start)
             else:

@@ -6,7 +6,6 @@ executable on a private DDS domain. Loopback addresses 127.0.0.x only.
 """
 from __future__ import annotations
 
-import os
 import socket
 import subprocess
 import sys
@@ -19,11 +18,10 @@ import pytest
 
 from ardrone_bridge.at_commands import Pcmd, Ref
 from ardrone_bridge.navdata import NavdataPacket, DroneState, encode_navdata
-from collab_uav_common.config import config_path, load_yaml
 from collab_uav_sim.emulator import (EmulatedDrone, EmulatorDroneConfig, EmulatorRunner,
                                      EmulatorWire)
-from collab_uav_sim.sim_config import sim_config_from_mapping
-from collab_uav_sim.simulation import Simulation
+from collab_uav_sim.tools.bridge_rig import (bridge_env as env_for, one_uav_sim,
+                                          stop_process as stop, wait_for)
 
 pytestmark = pytest.mark.graph
 
@@ -39,31 +37,6 @@ def bridge_cmd(*params: str, ns: str = NS) -> list[str]:
     for p in params:
         args += ['-p', p]
     return args
-
-
-def env_for(domain_id: int) -> dict[str, str]:
-    return dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-                ROS_DOMAIN_ID=str(domain_id), PYTHONUNBUFFERED='1')
-
-
-def stop(proc: subprocess.Popen) -> None:
-    if proc.poll() is None:
-        proc.send_signal(2)
-        try:
-            proc.wait(timeout=5)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait(timeout=5)
-
-
-def one_uav_sim(seed: int = 3) -> Simulation:
-    """The rear UAV alone (load hanging under its centre): its motion is its own commands'."""
-    data = load_yaml(config_path('sim'))
-    rear = dict(next(u for u in data['uavs'] if u['name'] == 'rear'))
-    rear['attachment'] = [0.0, 0.0, 0.0]
-    data['uavs'] = [rear]
-    data['load']['mass'] = 0.01
-    return Simulation(sim_config_from_mapping(data), seed=seed)
 
 
 class Collector:
@@ -139,15 +112,6 @@ class Collector:
         self._stop.set()
         self.thread.join(timeout=2)
         self.node.destroy_node()
-
-
-def wait_for(predicate, timeout, what):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():
-            return
-        time.sleep(0.05)
-    raise AssertionError(f'timed out waiting for {what}')
 
 
 def fly_for(collector, seconds, sim=None, truth=None, **cmd) -> float:

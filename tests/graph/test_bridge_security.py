@@ -11,7 +11,6 @@ the same clock on receipt (one machine, ``time.monotonic``). Loopback addresses 
 from __future__ import annotations
 
 import math
-import os
 import subprocess
 import sys
 import threading
@@ -24,11 +23,10 @@ import pytest
 from ardrone_bridge.at_commands import Pcmd
 from ardrone_bridge.link import LinkConfig, LinkCore
 from ardrone_bridge.navdata import ControlState
-from collab_uav_common.config import config_path, load_yaml
 from collab_uav_sim.emulator import (EmulatedDrone, EmulatorDroneConfig, EmulatorError,
                                      EmulatorRunner, EmulatorWire)
-from collab_uav_sim.sim_config import sim_config_from_mapping
-from collab_uav_sim.simulation import Simulation
+from collab_uav_sim.tools.bridge_rig import (bridge_env as env_for, one_uav_sim,
+                                          stop_process as stop, wait_for)
 
 pytestmark = pytest.mark.graph
 
@@ -38,42 +36,6 @@ NS = '/sec_test_rear'  # a namespace of our own (another session may share the D
 STATUS = f'ardrone_bridge {NS}'
 #: reliability case #23: first offending navdata → SECURITY diagnostics
 ALARM_BOUND_S = 0.200
-
-
-def env_for(domain_id: int) -> dict[str, str]:
-    return dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-                ROS_DOMAIN_ID=str(domain_id), PYTHONUNBUFFERED='1')
-
-
-def stop(proc: subprocess.Popen) -> None:
-    if proc.poll() is None:
-        proc.send_signal(2)
-        try:
-            proc.wait(timeout=5)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait(timeout=5)
-
-
-def one_uav_sim(seed: int = 3, emergency_tilt: float | None = None) -> Simulation:
-    """The rear UAV alone (load hanging under its centre); optionally a crash tilt [rad]."""
-    data = load_yaml(config_path('sim'))
-    if emergency_tilt is not None:
-        data['vehicle']['emergency_tilt'] = emergency_tilt
-    rear = dict(next(u for u in data['uavs'] if u['name'] == 'rear'))
-    rear['attachment'] = [0.0, 0.0, 0.0]
-    data['uavs'] = [rear]
-    data['load']['mass'] = 0.01
-    return Simulation(sim_config_from_mapping(data), seed=seed)
-
-
-def wait_for(predicate, timeout, what):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():
-            return
-        time.sleep(0.02)
-    raise AssertionError(f'timed out waiting for {what}')
 
 
 class Collector:

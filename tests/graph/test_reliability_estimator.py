@@ -8,8 +8,6 @@ read from the bag.
 """
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 
@@ -17,7 +15,7 @@ from collab_uav_sim.bag_reader import read_bag
 from collab_uav_sim.scenario import load_scenario
 from collab_uav_sim.tools.safety_specs import safety_specs
 from fault_flights import D_MIN_M, fly, mission_specs
-from test_reliability_sim import common_poses
+from test_reliability_sim import Watcher, common_poses
 
 pytestmark = pytest.mark.graph
 
@@ -25,51 +23,6 @@ SCENARIO = 'reliability_target_lost'
 LOSS_AT_S = 3.0         # its camera_dropout (sim time)
 T_LOST_S = 5.0          # estimator_land_after_s (config/safety_supervisor.yaml)
 SPACING_S = 2.0         # escalation_spacing_s
-
-
-class Watcher:
-    """Steady receipt times of the estimator's DEGRADED flag, the safety action and the lands."""
-
-    def __init__(self, context):
-        import rclpy
-        from diagnostic_msgs.msg import DiagnosticArray
-        from rosgraph_msgs.msg import Clock
-        from std_msgs.msg import Empty, String
-        from collab_uav_common.ros import qos
-        self.node = rclpy.create_node('case11_watcher', context=context)
-        self.executor = rclpy.executors.SingleThreadedExecutor(context=context)
-        self.executor.add_node(self.node)
-        self.degraded: list[float] = []
-        self.actions: list[tuple[float, str]] = []
-        self.lands: dict[str, list[float]] = {'front': [], 'rear': []}
-        self.loss_wall: float | None = None  # when /clock reached the camera loss
-        self.node.create_subscription(Clock, '/clock', self._on_clock, qos.CLOCK)
-        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, qos.STATE)
-        self.node.create_subscription(String, '/safety/action', lambda m: self.actions.append(
-            (time.monotonic(), m.data)), qos.LATCHED)
-        for v in self.lands:
-            self.node.create_subscription(Empty, f'/{v}/land', lambda _m, v=v: self.lands[v].append(
-                time.monotonic()), qos.COMMAND)
-
-    def _on_clock(self, msg) -> None:
-        if self.loss_wall is None and msg.clock.sec + 1e-9 * msg.clock.nanosec >= LOSS_AT_S:
-            self.loss_wall = time.monotonic()
-
-    def _on_diag(self, msg) -> None:
-        for s in msg.status:
-            if s.name.startswith('/rear/relative_estimator'):
-                values = {kv.key: kv.value for kv in s.values}
-                if values.get('degraded') == 'True':
-                    self.degraded.append(time.monotonic())
-
-    def spin(self, seconds: float) -> None:
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
-            self.executor.spin_once(timeout_sec=0.01)
-
-    def close(self) -> None:
-        self.executor.shutdown()
-        self.node.destroy_node()
 
 
 @pytest.fixture(scope='module')
@@ -107,17 +60,20 @@ def test_case11_flight_runs_to_the_end_with_every_process_clean(target_lost):
 
 def test_case11_hold_within_0_2s_then_a_coordinated_land_after_t_lost(target_lost):
     w = target_lost['watcher']
-    assert w.loss_wall is not None
-    # The first DEGRADED once the camera sees nothing (the estimator is DEGRADED before its first
-    # fix too, and lockstep camera runs can flag it briefly when fixes come late: that hold
-    # clears after recovery_s and is not what this case measures).
-    onset = min(t for t in w.degraded if t >= w.loss_wall - 0.05)
-    hold = _first(w.actions, 'hold', after=onset - 1e-3)
-    land = _first(w.actions, 'land_both', after=onset)
-    assert hold is not None and land is not None, (w.actions, onset)
-    print(f'case 11: hold {hold - onset:.3f} s after DEGRADED, land {land - hold:.3f} s after '
+    # The first DEGRADED report stamped (sim time) after the camera went blind; the estimator is
+    # DEGRADED before its first fix too, and lockstep camera runs can flag it briefly when fixes
+    # come late (a hold that clears after recovery_s). Times are the publishers' DDS source
+    # timestamps (one system clock here), free of this subscriber's receipt delays.
+    onset = min(src for stamp, src in w.degraded_sources if stamp >= LOSS_AT_S - 1e-9)
+    # The hold in force 0.2 s after the onset: a new one, or one the loss found already there
+    # (a brief flag just before it; the supervisor then keeps that onset, by design).
+    transitions = [(t, a) for t, a in w.action_sources if t <= onset + 0.2]
+    assert transitions and transitions[-1][1] == 'hold', (transitions[-3:], onset)   # (a)
+    hold = transitions[-1][0]
+    land = next((t for t, a in w.action_sources if a == 'land_both' and t > hold), None)
+    assert land is not None, (w.action_sources, onset)
+    print(f'case 11: hold {hold - onset:+.3f} s from DEGRADED, land {land - hold:.3f} s after '
           f'the hold, lands {abs(w.lands["front"][0] - w.lands["rear"][0]) * 1e3:.1f} ms apart')
-    assert hold - onset <= 0.2, hold - onset                      # (a)
     assert abs((land - hold) - T_LOST_S) <= 0.1, land - hold      # (b) land after T_lost, ±0.1 s
     assert land - hold >= SPACING_S - 1e-3                          # (c) steps >= 2 s apart
     assert w.lands['front'] and w.lands['rear']

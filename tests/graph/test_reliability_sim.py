@@ -199,13 +199,16 @@ def _short_scenario(tmp_path: Path, duration: float) -> str:
 
 
 class Watcher:
-    """A test subscriber: receipt time (steady) and value of cmd_vel, /clock, /safety/action."""
+    """A test subscriber: the steady receipt time and value of /rear/cmd_vel, /clock,
+    /safety/action and /safety/status, the relative estimator's DEGRADED reports and the land
+    commands (the supervisor's timers are steady, so its timing is measured on arrival)."""
 
     def __init__(self, context):
         import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
         from geometry_msgs.msg import TwistStamped
         from rosgraph_msgs.msg import Clock
-        from std_msgs.msg import String
+        from std_msgs.msg import Empty, String
         from collab_uav_common.ros import qos
         self.node = rclpy.create_node('reliability_watcher', context=context)
         self.executor = rclpy.executors.SingleThreadedExecutor(context=context)
@@ -216,12 +219,34 @@ class Watcher:
         self.last_clock = 0.0
         self.node.create_subscription(TwistStamped, '/rear/cmd_vel', self._on_cmd, qos.COMMAND)
         self.node.create_subscription(Clock, '/clock', self._on_clock, qos.CLOCK)
-        self.node.create_subscription(String, '/safety/action', lambda m: self.actions.append(
-            (time.monotonic(), m.data)), qos.LATCHED)
-        from diagnostic_msgs.msg import DiagnosticArray
+        # (source timestamp [s, system clock], action): the supervisor's own publication times,
+        # free of this subscriber's receipt delays
+        self.action_sources: list[tuple[float, str]] = []
+        self.node.create_subscription(String, '/safety/action', self._on_action, qos.LATCHED)
         self.status: list[tuple[float, str]] = []
         self.node.create_subscription(DiagnosticArray, '/safety/status', lambda m: self.status.extend(
             (time.monotonic(), s.message) for s in m.status), qos.STATE)
+        self.degraded: list[float] = []
+        self.degraded_sources: list[tuple[float, float]] = []  # (sim stamp, source time)
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, qos.STATE)
+        self.lands: dict[str, list[float]] = {'front': [], 'rear': []}
+        for v in self.lands:
+            self.node.create_subscription(Empty, f'/{v}/land', lambda _m, v=v: self.lands[v].append(
+                time.monotonic()), qos.COMMAND)
+
+    def _on_action(self, msg, info) -> None:
+        self.actions.append((time.monotonic(), msg.data))
+        self.action_sources.append((info['source_timestamp'] * 1e-9, msg.data))
+
+    def _on_diag(self, msg, info) -> None:
+        for s in msg.status:
+            if s.name.startswith('/rear/relative_estimator'):
+                values = {kv.key: kv.value for kv in s.values}
+                if values.get('degraded') == 'True':
+                    self.degraded.append(time.monotonic())
+                    stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+                    self.degraded_sources.append((stamp, info['source_timestamp'] * 1e-9))
+
 
     def _on_cmd(self, m) -> None:
         v = np.array([m.twist.linear.x, m.twist.linear.y, m.twist.linear.z, m.twist.angular.z])

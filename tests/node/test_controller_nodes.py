@@ -134,14 +134,24 @@ def test_front_stale_state_gives_hover_then_resumes(front):
 
 
 def test_front_nan_state_is_rejected_and_never_reaches_the_wire(front):
+    from diagnostic_msgs.msg import DiagnosticArray
     node, h, ex, steady = front
+    flags = []
+    h.node.create_subscription(DiagnosticArray, '/diagnostics', lambda m: flags.extend(
+        kv.value for st in m.status for kv in st.values if kv.key == 'rejected_state'), 10)
     h.set_time(1.0)
     h.pub('/front/reference', PoseStamped).publish(pose_msg(1.0, (1.0, 0.0, 1.0)))
     spin_until(ex, lambda: node.references.has_any())
     h.pub('/mocap/front/pose', PoseStamped).publish(pose_msg(1.0, (math.nan, 0.0, 1.0)))
     assert spin_until(ex, lambda: node.guard.rejected['state'] == 1)
+    # its period is answered at once with hover, stamped with the sample's time (case 8), and
+    # nothing is computed from the NaN
+    assert spin_until(ex, lambda: len(h.commands) >= 1)
     spin_until(ex, lambda: False, timeout_s=0.2)
-    assert node.commands_published == 0  # nothing computed from a NaN state
+    assert node.commands_published == node.hover_commands >= 1  # then the watchdog's hovers
+    # the health flag: the rejection is in /diagnostics at once, not at the next 1 s period
+    assert spin_until(ex, lambda: '1' in flags, timeout_s=0.5)
+    assert h.commands[0].header.stamp.sec == 1 and h.commands[0].header.stamp.nanosec == 0
     for msg in h.commands:
         c = command_of(msg)
         assert np.all(np.isfinite(c)) and np.all(c == 0.0)

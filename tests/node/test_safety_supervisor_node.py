@@ -300,6 +300,21 @@ def test_future_stamped_partner_pose_is_unknown(sim_time_supervisor):
     assert any('future' in r for r in node.supervisor.reasons)
 
 
+def test_a_stream_of_nan_poses_is_not_fresh_and_holds_as_a_stale_partner(supervisor):
+    node, h, ex, steady = supervisor
+    settle_healthy(node, h, ex)
+    import math
+    for _ in range(5):
+        h.pose('front', None, (math.nan, 0.0, 1.0))
+        spin_until(ex, lambda: False, 0.02)
+    assert spin_until(ex, lambda: node.rejected_poses >= 5)
+    h.pose('rear', None, (-1.75, 0.0, 1.0))
+    steady.t += node.config.partner_timeout_s + 0.1  # NaN keeps coming, nothing valid
+    h.pose('front', None, (math.nan, 0.0, 1.0))
+    assert spin_until(ex, lambda: h.actions[-1] == 'hold')
+    assert any('partner: front_pose' in r for r in node.supervisor.reasons)
+
+
 def test_separation_below_d_min_from_mocap_poses(supervisor):
     node, h, ex, steady = supervisor
     settle_healthy(node, h, ex)

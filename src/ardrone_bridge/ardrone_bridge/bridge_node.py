@@ -8,7 +8,8 @@ publishes the diagnostics at once, level ERROR, message ``SECURITY: ...``, and l
 with the bits; ``security_reset`` (std_msgs/Empty, on the ground only) clears the latched alarm.
 A change of the link state (value ``link_state``: ``ok``, ``degraded`` — navdata below half its
 rate, WARN —, ``interrupted`` — no navdata for ``navdata_gap_s``, ERROR —, ``lost`` — no
-session, ERROR; reliability case #19, docs/bridge.md "Link loss") publishes them at once too.
+session, ERROR; reliability case #19, docs/bridge.md "Link loss") publishes them at once too,
+from a watcher thread that sleeps until the silence would become an interruption.
 The link itself (sockets, the 30 ms tick, the command watchdogs, the handshake) is
 :class:`ardrone_bridge.link.ArdroneLink`, on the steady clock, independent of ROS time.
 
@@ -54,8 +55,10 @@ DEFAULT_NAVDATA_OPTIONS = (1 << 0) | (1 << 1) | (1 << 2) | (1 << 3) | (1 << 10) 
     1 << 26)
 #: pic:ultrasound_freq value → frequency [Hz] (reference §6)
 ULTRASOUND_HZ = {7: 22.22, 8: 25.0}
-#: how often the link state is checked for a change to publish at once [s] (steady clock)
-LINK_WATCH_PERIOD_S = 0.02
+#: the link-state watcher's longest sleep while navdata flows (a ``degraded`` ↔ ``ok`` change
+#: shows within it) and its poll period while navdata is missing (recovery shows within it) [s]
+LINK_WATCH_MAX_SLEEP_S = 0.1
+LINK_WATCH_POLL_S = 0.02
 #: ``link_state`` values, from the best to the worst (docs/bridge.md "Link loss")
 LINK_STATES = ('ok', 'degraded', 'interrupted', 'lost')
 
@@ -276,9 +279,13 @@ class BridgeNode(Node):
         self.create_timer(c.diagnostics_period_s, self._publish_diagnostics,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         # A link-state change goes out at once (case #19: an interruption shows before 300 ms,
-        # whatever diagnostics_period_s is); the check is cheap and reads the link's lock once.
-        self.create_timer(LINK_WATCH_PERIOD_S, self._watch_link,
-                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+        # whatever diagnostics_period_s is). A thread of its own that sleeps until the moment
+        # the silence becomes an interruption: no 50 Hz timer in the executor, whose callbacks
+        # hold the interpreter lock the 30 ms keep-alive needs.
+        self._watch_stop = threading.Event()
+        self._watch_thread = threading.Thread(target=self._watch_link, name='link-state-watch',
+                                              daemon=True)
+        self._watch_thread.start()
         local = self.link.local_addresses()
         self.get_logger().info(
             f'bridge to {link_config.drone_ip}: AT from {local["at"]}, navdata on '
@@ -375,18 +382,34 @@ class BridgeNode(Node):
                                                  cam['k'], cam['d']))
         self.image_pub.publish(bm.image_msg(stamp, frame_id, image))
 
-    def _current_link_state(self) -> str:
+    def _current_link_state(self) -> tuple[str, float]:
+        """The link state now and how long the watcher may sleep before it can change [s]."""
         link = self.link
+        gap_s = self.config.navdata_gap_s
         with link.lock:
             now = link.clock()
             core = link.core
             age = None if core.last_navdata_at is None else now - core.last_navdata_at
-            return link_state(core.session_started_at is not None, core.link_quality(now), age,
-                              self.config.navdata_gap_s)
+            state = link_state(core.session_started_at is not None, core.link_quality(now), age,
+                               gap_s)
+        if state in ('ok', 'degraded') and age is not None:
+            # next: the instant this silence becomes an interruption (1 ms past it)
+            return state, min(max(gap_s - age, 0.0) + 0.001, LINK_WATCH_MAX_SLEEP_S)
+        return state, LINK_WATCH_POLL_S
 
     def _watch_link(self) -> None:
-        if self._current_link_state() != self._published_link_state:
-            self._publish_diagnostics()
+        """Watcher thread: publish the diagnostics at once when ``link_state`` changes."""
+        sleep_s = LINK_WATCH_POLL_S
+        while not self._watch_stop.wait(sleep_s):
+            if self._closing or not self.context.ok():
+                return
+            try:
+                state, sleep_s = self._current_link_state()
+                if state != self._published_link_state:
+                    self._publish_diagnostics()
+            except Exception:  # noqa: BLE001 - see _on_navdata
+                if self.context.ok() and not self._closing:
+                    raise
 
     def _publish_diagnostics(self) -> None:
         with self._diag_lock:
@@ -427,6 +450,10 @@ class BridgeNode(Node):
 
     def destroy_node(self):
         self._closing = True  # the link threads stop publishing before the node goes away
+        watch = getattr(self, '_watch_thread', None)
+        if watch is not None:
+            self._watch_stop.set()
+            watch.join(timeout=1.0)
         link = getattr(self, 'link', None)
         if link is not None:
             link.stop()

@@ -56,6 +56,8 @@ class ControllerConfig:
 # The watchdog checks staleness this often (steady clock), finer than the control period, so the
 # hover follows the input timeout within 20 ms instead of within one 65 ms period.
 WATCHDOG_PERIOD_S = 0.02
+# Rejected (non-finite) samples reach /diagnostics within this long (steady), at most this often.
+REJECTION_REPORT_S = 0.05
 
 
 class ControllerNode(Node):
@@ -94,6 +96,10 @@ class ControllerNode(Node):
         self.subscribe(String, '/safety/action', self._on_safety_action, qos.LATCHED)
         self._clock_fn = clock_fn
         self._last_hover_s: float | None = None
+        # Rejected samples not yet in a published /diagnostics (the health flag of case 8):
+        # reported within REJECTION_REPORT_S, not only at the next diagnostics period.
+        self._unreported_rejections = 0
+        self._last_diagnostics_s = -float('inf')
         self.create_timer(min(WATCHDOG_PERIOD_S, control_period_s), self._watchdog,
                           clock=self._steady)
         self.create_timer(diagnostics_period_s, self.publish_diagnostics, clock=self._steady)
@@ -167,6 +173,24 @@ class ControllerNode(Node):
             return 'new'
         return 'skip'
 
+    def reject(self, name: str, stamp_msg) -> None:
+        """A non-finite or malformed sample of input ``name`` stamped ``stamp_msg``: count it and
+        answer its period with hover at once (reliability case 8), stamped with the sample's time,
+        instead of leaving the period unanswered until the watchdog (in lockstep the simulator
+        would wait for it)."""
+        self.guard.mark_rejected(name)
+        self._unreported_rejections += 1
+        stamp = Time.from_msg(stamp_msg)
+        verdict = self.due(stamp.nanoseconds * 1e-9)
+        if verdict == 'repeat':
+            self.repeat_last_command()
+        elif verdict == 'new':
+            self.hover_commands += 1
+            self.publish_command(HOVER, stamp)
+            core = getattr(self, 'core', None)
+            if core is not None:
+                core.note_applied(HOVER)
+
     def repeat_last_command(self) -> None:
         """Re-send the last command message unchanged (same stamp, same values)."""
         if self._last_command_msg is not None:
@@ -177,6 +201,9 @@ class ControllerNode(Node):
         return tuple(f'stale: {n}' for n in self.guard.stale_inputs())
 
     def _watchdog(self) -> None:
+        if (self._unreported_rejections
+                and self._clock_fn() - self._last_diagnostics_s >= REJECTION_REPORT_S):
+            self.publish_diagnostics()
         reasons = self.hover_reasons()
         # Hover replaces a command that was on the wire; before the first command there is
         # nothing to replace (and a lockstep simulator must only see commands computed from its
@@ -221,6 +248,8 @@ class ControllerNode(Node):
         return values
 
     def publish_diagnostics(self) -> None:
+        self._unreported_rejections = 0
+        self._last_diagnostics_s = self._clock_fn()
         reasons = self.hover_reasons()
         level = conversions.WARN if reasons else conversions.OK
         message = 'hover: ' + ', '.join(reasons) if reasons else 'controlling'

@@ -107,7 +107,7 @@ class FrontAutopilotNode(ControllerNode):
         rpy = np.array(conversions.pose_rpy(msg))
         stamp = Time.from_msg(msg.header.stamp)
         if not (np.all(np.isfinite(position)) and np.all(np.isfinite(rpy))):
-            self.guard.mark_rejected('state')
+            self.reject('state', msg.header.stamp)
             return
         self._differentiator.update(stamp.nanoseconds * 1e-9, position, rpy)
         state = VehicleState(position, self._differentiator.velocity_mps, rpy,
@@ -116,7 +116,7 @@ class FrontAutopilotNode(ControllerNode):
 
     def _act(self, state: VehicleState, stamp: Time) -> None:
         if not state.is_finite():
-            self.guard.mark_rejected('state')
+            self.reject('state', stamp.to_msg())
             self.get_logger().warning('non-finite state rejected', throttle_duration_sec=1.0)
             return
         self.guard.mark_fresh('state')

@@ -129,7 +129,7 @@ class RearControllerNode(ControllerNode):
         v = msg.twist.twist.linear
         velocity = np.array([v.x, v.y, v.z], dtype=float)
         if not np.all(np.isfinite(velocity)):
-            self.guard.mark_rejected('relative_velocity')
+            self.reject('relative_velocity', msg.header.stamp)
             return
         self.guard.mark_fresh('relative_velocity')
         self._velocities[self._stamp_ns(msg)] = velocity
@@ -142,12 +142,12 @@ class RearControllerNode(ControllerNode):
         try:
             roll, pitch, _ = rpy_from_quaternion([q.x, q.y, q.z, q.w])
         except ValueError:
-            self.guard.mark_rejected('imu')
+            self.reject('imu', msg.header.stamp)
             return
         rates = np.array([w.x, w.y], dtype=float)
         attitude = np.array([roll, pitch])
         if not (np.all(np.isfinite(rates)) and np.all(np.isfinite(attitude))):
-            self.guard.mark_rejected('imu')
+            self.reject('imu', msg.header.stamp)
             return
         self.guard.mark_fresh('imu')
         self._imus[self._stamp_ns(msg)] = (attitude, rates)
@@ -159,7 +159,7 @@ class RearControllerNode(ControllerNode):
         p = msg.pose.pose.position
         position = np.array([p.x, p.y, p.z], dtype=float)
         if not np.all(np.isfinite(position)):
-            self.guard.mark_rejected('relative_pose')
+            self.reject('relative_pose', msg.header.stamp)
             return
         self.guard.mark_fresh('relative_pose')
         self._poses[self._stamp_ns(msg)] = (position, msg.header.stamp)
@@ -206,7 +206,7 @@ class RearControllerNode(ControllerNode):
         rpy = np.array(conversions.pose_rpy(msg))
         name = f'{which}_mocap'
         if not (np.all(np.isfinite(position)) and np.all(np.isfinite(rpy))):
-            self.guard.mark_rejected(name)
+            self.reject(name, msg.header.stamp)
             return
         self.guard.mark_fresh(name)
         stamp = Time.from_msg(msg.header.stamp)

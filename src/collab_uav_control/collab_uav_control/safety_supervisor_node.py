@@ -157,6 +157,7 @@ class SafetySupervisorNode(Node):
         self.supervisor = SafetySupervisor(c)
         self.decision = None
         self.land_messages = 0
+        self.rejected_poses = 0
         self._last_land_s: float | None = None
         self._last_status_s: float | None = None
 
@@ -258,6 +259,11 @@ class SafetySupervisorNode(Node):
         else:
             roll = pitch = math.nan
         position = (float(p.x), float(p.y), float(p.z))
+        if not all(math.isfinite(v) for v in position):
+            # Not a fresh pose: a stream of NaN must look stale (partner check), not quietly
+            # switch off the geofence and separation checks that skip non-finite positions.
+            self.rejected_poses += 1
+            return
         self._pose[vehicle].set((position, roll, pitch), self.steady_now(), self._stamp_age(stamp))
 
     def _on_relative(self, msg: PoseWithCovarianceStamped) -> None:
@@ -422,6 +428,7 @@ class SafetySupervisorNode(Node):
         message = sup.action + (': ' + '; '.join(sup.reasons) if sup.reasons else '')
         values = dict(status)
         values['land_messages'] = self.land_messages
+        values['rejected_poses'] = self.rejected_poses
         array = conversions.diagnostic_array(self.get_clock().now().to_msg(),
                                              [('safety_supervisor', level, message, values)])
         self.status_pub.publish(array)

@@ -2,7 +2,9 @@
 
 Every fault takes effect at an exact sim time ``t_s`` [s] and, where it lasts, over the half-open
 window ``[t_s, t_s + duration_s)``; a run with faults is still a pure function of the scenario and
-the seed (the only randomness, sonar interference, has its own seeded stream).
+the seed (the randomness, sonar interference and which samples ``sensor_nan`` corrupts, comes
+from seeded streams of its own: one per ``sensor_nan`` fault, seeded with the run seed and the
+fault's place in the list, so one fault's draws do not depend on what another one hits).
 
 Kinds (``vehicle`` is a simulated UAV name, e.g. ``front`` or ``rear``)::
 
@@ -17,6 +19,9 @@ Kinds (``vehicle`` is a simulated UAV name, e.g. ``front`` or ``rear``)::
     - {kind: command_loss, vehicle: rear, t_s: 9.0, duration_s: 1.0}
     - {kind: navdata_loss, vehicle: front, t_s: 9.0, duration_s: 0.5}
     - {kind: kill_node, node: rear_controller, t_s: 20.0}    # done by the mission runner
+    - {kind: sensor_nan, sensors: [mocap], t_s: 1.0, duration_s: 4.0, probability: 0.01,
+       value: mixed}                                         # both UAVs (or vehicle: / vehicles:)
+    - {kind: battery_drop, vehicle: rear, t_s: 2.0, percent: 15.0}   # from t_s on
 
 Faithfulness notes:
 
@@ -35,6 +40,18 @@ Faithfulness notes:
   speed) until commands come through again. In lockstep the simulator still advances.
 * ``navdata_loss``: the vehicle's navdata sensors (imu, velocity, sonar_height, battery) are not
   published; motion capture and video are other streams and keep coming.
+* ``sensor_nan`` (reliability case 8): with probability ``probability`` per sample (1.0: every
+  sample, a burst), a sample of one of ``sensors`` (imu, velocity, sonar_height, battery, mocap)
+  of one of the vehicles (``vehicle``, ``vehicles``, or every UAV when neither is given) inside the
+  window has every measured value replaced by ``value``: ``nan``, ``inf``, ``-inf``, or ``mixed``
+  (one of the three, drawn per sample), as a corrupt packet or a diverged upstream filter would
+  deliver it. The draws come from a stream seeded by the run seed and the fault's index, one draw
+  per sample of the listed sensors and vehicles inside the window, in the simulator's sample order,
+  so a run is reproducible. Metadata (sonar range limits, the truth values of the sample) is kept.
+* ``battery_drop`` (reliability case 21): from ``t_s`` on (or over ``duration_s`` when given) the
+  vehicle's battery reads at most ``percent`` [%], like ArduPilot's ``SIM_BATT_VOLTAGE``: only the
+  reported percentage changes (what navdata's ``vbat_flying_percentage`` gives and the safety
+  supervisor reads), not the simulated charge, so the drone keeps flying until something lands it.
 """
 from __future__ import annotations
 
@@ -50,6 +67,18 @@ from collab_uav_common.errors import ConfigError
 COMMAND_WATCHDOG_S = 0.25
 
 NAVDATA_SENSORS = frozenset({'imu', 'velocity', 'sonar_height', 'battery'})
+#: Sensors whose samples ``sensor_nan`` can corrupt (collab_uav_sim.sensors.SensorSuite.KINDS).
+SENSOR_KINDS = ('imu', 'velocity', 'sonar_height', 'battery', 'mocap')
+#: The measured fields of each sensor's sample data that ``sensor_nan`` replaces.
+_MEASURED_FIELDS = {
+    'imu': ('orientation', 'rpy', 'angular_velocity', 'linear_acceleration'),
+    'velocity': ('linear',),
+    'sonar_height': ('range',),
+    'battery': ('percent', 'voltage'),
+    'mocap': ('position', 'orientation', 'rpy'),
+}
+NAN_VALUES = ('nan', 'inf', '-inf', 'mixed')
+_NON_FINITE = {'nan': math.nan, 'inf': math.inf, '-inf': -math.inf}
 
 # kind -> (required keys, optional keys with defaults)
 _SCHEMA: dict[str, tuple[tuple[str, ...], dict[str, Any]]] = {
@@ -62,6 +91,9 @@ _SCHEMA: dict[str, tuple[tuple[str, ...], dict[str, Any]]] = {
     'command_loss': (('vehicle', 't_s', 'duration_s'), {}),
     'navdata_loss': (('vehicle', 't_s', 'duration_s'), {}),
     'kill_node': (('node', 't_s'), {}),
+    'sensor_nan': (('sensors', 't_s', 'duration_s'), {'vehicle': None, 'vehicles': None,
+                                                      'probability': 1.0, 'value': 'nan'}),
+    'battery_drop': (('vehicle', 't_s', 'percent'), {'duration_s': 0.0}),
 }
 KINDS = tuple(_SCHEMA)
 
@@ -74,7 +106,9 @@ class Fault:
     (0: instantaneous or, for ``flow_bias_step``, permanent); ``vehicles`` the UAVs it acts on;
     ``offset_m`` target displacement [m, map]; ``amplitude_m`` sonar spike [m]; ``rate_hz`` spike
     rate [Hz]; ``probability`` interference probability per sample; ``bias_mps`` optical-flow bias
-    step [m/s, body x and y]; ``node`` the process name for ``kill_node``.
+    step [m/s, body x and y]; ``node`` the process name for ``kill_node``; ``sensors`` the sensor
+    kinds ``sensor_nan`` corrupts and ``value`` what it writes (``nan``, ``inf``, ``-inf``,
+    ``mixed``); ``percent`` the battery reading [%] of ``battery_drop``.
     """
 
     kind: str
@@ -87,6 +121,9 @@ class Fault:
     probability: float = 0.15
     bias_mps: tuple[float, float] = (0.0, 0.0)
     node: str = ''
+    sensors: tuple[str, ...] = ()
+    value: str = 'nan'
+    percent: float = 100.0
 
     @property
     def end_s(self) -> float:
@@ -95,9 +132,11 @@ class Fault:
 
     def active(self, t: float) -> bool:
         """True when the window ``[t_s, t_s + duration_s)`` covers sim time ``t`` [s]; a
-        ``flow_bias_step`` stays active from ``t_s`` on (a single-frame ``camera_outlier``, with
-        ``duration_s`` 0, is never listed: see :meth:`FaultSchedule.camera_frame`)."""
-        if self.kind == 'flow_bias_step':
+        ``flow_bias_step`` and a ``battery_drop`` without ``duration_s`` stay active from ``t_s``
+        on (a single-frame ``camera_outlier``, with ``duration_s`` 0, is never listed: see
+        :meth:`FaultSchedule.camera_frame`)."""
+        if self.kind == 'flow_bias_step' or (self.kind == 'battery_drop' and
+                                              self.duration_s <= 0.0):
             return t >= self.t_s - 1e-9
         return self.t_s - 1e-9 <= t < self.end_s - 1e-9
 
@@ -165,7 +204,7 @@ def parse_faults(items: Any, source: str = '<scenario>',
         t_s = _num(full, 't_s', source, where, 0.0, 24 * 3600.0)
         kw: dict[str, Any] = {'kind': kind, 't_s': t_s}
         if 'duration_s' in full:
-            low = 0.0 if kind in ('camera_outlier', 'kill_node') else 1e-6
+            low = 0.0 if kind in ('camera_outlier', 'kill_node', 'battery_drop') else 1e-6
             kw['duration_s'] = _num(full, 'duration_s', source, where, low, 24 * 3600.0)
         if full.get('vehicle') is not None:
             v = full['vehicle']
@@ -191,6 +230,10 @@ def parse_faults(items: Any, source: str = '<scenario>',
             kw['rate_hz'] = _num(full, 'rate_hz', source, where, 0.01, 1000.0)
         if kind == 'flow_bias_step':
             kw['bias_mps'] = _vec(full, 'bias_mps', 2, source, where)
+        if kind == 'sensor_nan':
+            kw.update(_sensor_nan_fields(full, source, where, vehicles))
+        if kind == 'battery_drop':
+            kw['percent'] = _num(full, 'percent', source, where, 0.0, 100.0)
         if kind == 'kill_node':
             node = full['node']
             if not isinstance(node, str) or not node:
@@ -198,6 +241,33 @@ def parse_faults(items: Any, source: str = '<scenario>',
             kw['node'] = node
         out.append(Fault(**kw))
     return tuple(out)
+
+
+def _sensor_nan_fields(full: dict, source: str, where: str,
+                       vehicles: Sequence[str]) -> dict[str, Any]:
+    """The ``sensors``, ``vehicles``, ``probability`` and ``value`` of a ``sensor_nan`` item."""
+    sensors = full['sensors']
+    if (not isinstance(sensors, list) or not sensors
+            or any(k not in SENSOR_KINDS for k in sensors) or len(set(sensors)) != len(sensors)):
+        raise ConfigError(f'expected a list of distinct sensor kinds from '
+                          f'{", ".join(SENSOR_KINDS)}, got {sensors!r}', source=source,
+                          key=f'{where}.sensors')
+    if full['vehicle'] is not None and full['vehicles'] is not None:
+        raise ConfigError('give vehicle or vehicles, not both', source=source,
+                          key=f'{where}.vehicles')
+    who = full['vehicles']
+    if who is None:
+        who = [full['vehicle']] if full['vehicle'] is not None else list(vehicles)
+    if (not isinstance(who, list) or not who or any(v not in vehicles for v in who)
+            or len(set(who)) != len(who)):
+        raise ConfigError(f'expected distinct simulated vehicles ({", ".join(vehicles)}), got '
+                          f'{who!r}', source=source, key=f'{where}.vehicles')
+    value = full['value']
+    if value not in NAN_VALUES:
+        raise ConfigError(f'expected one of {", ".join(NAN_VALUES)}, got {value!r}',
+                          source=source, key=f'{where}.value')
+    return {'sensors': tuple(sensors), 'vehicles': tuple(who), 'value': value,
+            'probability': _num(full, 'probability', source, where, 0.0, 1.0)}
 
 
 def kills(scenario) -> list[tuple[float, str]]:
@@ -222,9 +292,17 @@ class FaultSchedule:
     _rng: np.random.Generator = field(init=False, repr=False)
     _glitch_slot: dict[int, int] = field(init=False, default_factory=dict)
     _loss_command: dict[str, np.ndarray] = field(init=False, default_factory=dict)
+    _nan_rng: dict[int, np.random.Generator] = field(init=False, default_factory=dict)
+    #: Samples each ``sensor_nan`` fault (by index in ``faults``) replaced so far.
+    corrupted: dict[int, int] = field(init=False, default_factory=dict)
 
     def __post_init__(self) -> None:
-        self._rng = np.random.default_rng([int(self.seed) & 0xFFFFFFFF, 0xFA17])
+        seed = int(self.seed) & 0xFFFFFFFF
+        self._rng = np.random.default_rng([seed, 0xFA17])
+        for i, f in self._of('sensor_nan'):
+            # its own stream: its draws do not depend on what the other faults draw
+            self._nan_rng[i] = np.random.default_rng([seed, 0x4A4E, i])
+            self.corrupted[i] = 0
 
     @classmethod
     def from_scenario(cls, scenario, vehicles: Sequence[str], seed: int) -> FaultSchedule:
@@ -279,14 +357,36 @@ class FaultSchedule:
     # --------------------------------------------------------------------------- sensors
     def apply(self, samples: Sequence) -> list:
         """Sensor samples (collab_uav_sim.sensors.SensorSample) after the faults: navdata losses
-        dropped, sonar spikes and interference, optical-flow bias steps. Samples are not
-        modified in place (new data dicts)."""
+        dropped, sonar spikes and interference, optical-flow bias steps, battery drops, then
+        non-finite values (``sensor_nan``). Samples are not modified in place (new data dicts)."""
         out = []
         for s in samples:
             s = self._apply_one(s)
             if s is not None:
+                s = self._apply_nan(s)
                 out.append(s)
         return out
+
+    def _apply_nan(self, s):
+        """``s`` with its measured values replaced by a non-finite value if a ``sensor_nan``
+        fault hits it (one seeded draw per matching sample inside the window)."""
+        for i, f in self._of('sensor_nan'):
+            if s.sensor not in f.sensors or s.uav not in f.vehicles or not f.active(s.stamp):
+                continue
+            rng = self._nan_rng[i]
+            if rng.random() >= f.probability:
+                continue
+            value = (_NON_FINITE[f.value] if f.value != 'mixed' else
+                     (math.nan, math.inf, -math.inf)[int(rng.integers(3))])
+            data = dict(s.data)
+            for key in _MEASURED_FIELDS[s.sensor]:
+                if key in data:
+                    old = data[key]
+                    data[key] = (np.full(np.shape(old), value) if np.ndim(old) else value)
+            data['corrupted'] = f.value if f.value != 'mixed' else repr(value)
+            self.corrupted[i] += 1
+            s = replace(s, data=data)
+        return s
 
     def _apply_one(self, s):
         t, who = s.stamp, s.uav
@@ -318,6 +418,12 @@ class FaultSchedule:
                 lo, hi = data.get('min_range', -math.inf), data.get('max_range', math.inf)
                 data['range'] = float(min(max(data['range'], lo), hi))
                 return replace(s, data=data)
+            return s
+        if s.sensor == 'battery':
+            drops = [f.percent for _, f in self._of('battery_drop')
+                     if who in f.vehicles and f.active(t)]
+            if drops and min(drops) < s.data['percent']:
+                return replace(s, data={**s.data, 'percent': float(min(drops))})
             return s
         if s.sensor == 'velocity':
             bias = np.zeros(2)

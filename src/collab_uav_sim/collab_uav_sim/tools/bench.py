@@ -244,6 +244,13 @@ def main(argv: list[str] | None = None) -> int:
     for name, (value, unit) in bench_mission(repeats=repeats).items():
         put(name, value, unit, 'collab-uav mission --scenario step_x (30 s), from the first '
             '/clock to the end; peak = sum of RSS of the mission process tree')
+    print('bridge keep-alive against the emulated drone ...', flush=True)
+    from collab_uav_sim.tools import bench_keepalive  # reliability case 2, over 60 s
+    keep = bench_keepalive.run(seconds=20.0 if args.quick else 60.0, domain_id=95)
+    put('keepalive_gap_p99_ms', keep['gap_p99_ms'], 'ms',
+        f'AT packet gaps of an idle bridge, {keep["seconds"]:.0f} s, {keep["packets"]} packets '
+        '(case 2: <= 40 ms p99)')
+    put('keepalive_gap_max_ms', keep['gap_max_ms'], 'ms', 'same, max (case 2: <= 100 ms)')
     print('codecs ...', flush=True)
     from ardrone_bridge import bench_codecs
     for cls, stats in bench_codecs.run(repeat=5 if args.quick else 20).items():

@@ -13,9 +13,11 @@
   never received) and lands the formation before the flight begins (measured in the ``faults``
   scenario). Its wall-clock T_lost (5 s) is also shorter in sim time than a 3 s camera loss when
   the camera graph runs at 0.4x real time. Pass ``estimator=True`` to enable it anyway;
-* ``future_tolerance_s: 0.1`` (one control period of 65 ms plus margin): in lockstep the motion
-  capture of a period can reach the supervisor before that period's ``/clock``, so a 50 ms bound
-  flags every other pose as stamped in the future (measured: 0.052-0.063 s);
+* ``future_tolerance_s: 1.0``: in lockstep the motion capture of a period can reach the
+  supervisor before that period's ``/clock`` (0.052-0.063 s, one control period), and on a loaded
+  machine its own ``/clock`` subscription lagged the poses' stamps by up to 0.84 s; a pose
+  "stamped in the future" holds the formation (partner check) and is ignored by the geofence and
+  separation checks, so the real-flight 50 ms bound (case 15) would blind them here;
 * ``startup_grace_s: 30`` (the simulator's ``startup_timeout_s``): a simulated flight starts only
   once the simulator has seen every controller, which on a loaded machine took more than the
   packaged 5 s (measured: the controllers' first heartbeats 10 s after the supervisor's start with
@@ -38,6 +40,7 @@ from collab_uav_sim.scenario import Scenario
 
 SEPARATION_MIN_M = 1.5
 SIM_STARTUP_GRACE_S = 30.0  # = the simulator's startup_timeout_s (simulator_node)
+SIM_FUTURE_TOLERANCE_S = 1.0
 SEPARATION_SLACK_M = 0.5
 GEOFENCE_MIN_M = (-5.0, -5.0, -0.5)
 GEOFENCE_MAX_M = (5.0, 5.0, 3.0)
@@ -79,7 +82,7 @@ def safety_specs(scenario: Scenario, over_wire: bool = False,
             '-p', 'pose_source:=mocap',
             '-p', f'estimator_enabled:={"true" if camera else "false"}',
             '-p', f'link_enabled:={"true" if over_wire else "false"}',
-            '-p', 'future_tolerance_s:=0.1',
+            '-p', f'future_tolerance_s:={SIM_FUTURE_TOLERANCE_S}',
             '-p', f'startup_grace_s:={SIM_STARTUP_GRACE_S}',
             '-p', f'separation_min_m:={SEPARATION_MIN_M}',
             '-p', f'separation_max_m:={load_length_m(scenario) + SEPARATION_SLACK_M}',

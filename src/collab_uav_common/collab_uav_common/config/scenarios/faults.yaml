@@ -2,21 +2,23 @@
 # sensing (section 7.4 set-up: relative state from the rear camera fused with optical flow, front
 # state from its own odometry, heights on the altimeters). Camera relative state, not motion
 # capture, because then every injected fault reaches an estimator that flies the formation: the
-# camera dropout and the outlier hit the relative observer, the sonar faults the vertical filters,
-# the flow bias the front odometry and the relative observer's bias state.
-# Sonar faults are NOT in this flight: the vertical filter (collab_uav_estimation.vertical_filter)
-# takes every +-1 m sonar spike or cross-talk echo for a floor change and re-anchors its floor
-# datum, so its height estimate runs away (measured here: the front odometry z reached -1.15 m and
-# 6.4 m, the front drone descended to the floor, the rear climbed to 5 m). They are flown in
-# config/scenarios/faults_sonar.yaml (reliability case 13, a strict xfail until the filter gates
-# spikes).
-# No kill_node here: the mission runner does not act on collab_uav_sim.faults.kills() yet, and in
-# lockstep a dead controller makes the simulator wait command_timeout_s (2 s wall) per period.
-# Reliability case 17 kills the rear controller from tests/graph/test_reliability_sim.py.
+# camera dropout and the outlier hit the relative observer, the flow bias the front odometry and
+# the relative observer's bias state, the navdata loss the front odometry.
+# Sonar faults are not in this flight; they have their own, config/scenarios/faults_sonar.yaml
+# (reliability case 13, met: the vertical filter confirms a new floor level only after
+# reanchor_samples samples, so spikes and cross-talk echoes are dropped; tests in
+# tests/graph/test_reliability_sim.py).
+# No kill_node here: `collab-uav mission` does kill a process on schedule
+# (collab_uav_sim.faults.kills(); the graph tests' fault_flights.fly() does not), and in lockstep
+# the simulator stops waiting for a vehicle whose command stream is lost (it flies the bridge
+# watchdog: last command 0.25 s, then hover), but a killed controller would leave its UAV
+# hovering for the rest of this flight and change what the other faults are judged on.
+# Reliability case 17 kills the rear controller in its own flight
+# (tests/graph/test_reliability_sim.py).
 # Pass: the front UAV reaches its final reference, the load arrives near its target (x = 1.0 m)
 # and the UAVs never come closer than d_min = 1.5 m (tests/graph/test_faults_mission.py).
 # Fault kinds and their semantics: src/collab_uav_sim/collab_uav_sim/faults.py.
-description: "Faults: camera dropout and outlier, sonar glitches and interference, optical-flow bias step, command and navdata loss, in one vision flight"
+description: "Faults: camera dropout and outlier, optical-flow bias step, command and navdata loss, in one vision flight (sonar faults: faults_sonar)"
 paper: {section: "7.4", axis: x}
 duration_s: 18.0
 seed: 1
