@@ -228,10 +228,9 @@ def main(argv: list[str] | None = None) -> int:
     put('image_latency_p99_ms', ipc_shm['image_msg_latency_p99_ms'], 'ms', 'same')
     put('image_latency_p99_default_profile_ms', ipc_default['image_msg_latency_p99_ms'], 'ms',
         'Fast DDS defaults (512 KiB SHM segment)')
-    from collab_uav_sim.tools import bench_latency  # camera frame → rear command
-    medians, p99s, dropped = [], [], []
+    medians, p99s, dropped = [], [], []  # camera frame → rear command
     for r in range(repeats):
-        lat = bench_latency.run(domain_id=80 + r)
+        lat = _latency_in_own_process(domain_id=80 + r)
         medians.append(lat['cmd_vel']['median_ms'])
         p99s.append(lat['cmd_vel']['p99_ms'])
         dropped.append(lat['dropped_frames'])
@@ -270,6 +269,22 @@ def main(argv: list[str] | None = None) -> int:
     (out / 'results.md').write_text('\n'.join(lines) + '\n')
     print(f'wrote {out / "results.json"} and {out / "results.md"}')
     return 0
+
+
+def _latency_in_own_process(domain_id: int) -> dict:
+    """collab_uav_sim.tools.bench_latency.run in a fresh interpreter.
+
+    Fast DDS reads its XML profile (config/fastdds_shm.xml: the 16 MiB shared-memory segment
+    images need) once per process, at the first participant: in this process the inter-process
+    benchmark has already created participants with the default profile, so the frame publisher
+    would send 640x360 images through the 512 KiB default segment and the figure would measure
+    that (19 ms median here, against 12 ms in a process of its own)."""
+    code = ('import json; from collab_uav_sim.tools.bench_latency import run; '
+            f'print("RESULT " + json.dumps(run(domain_id={domain_id}), default=str))')
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                         timeout=300, check=True).stdout
+    line = next(x for x in reversed(out.splitlines()) if x.startswith('RESULT '))
+    return json.loads(line[len('RESULT '):])
 
 
 def _step_timings() -> dict[str, float]:
