@@ -298,7 +298,8 @@ def flight_watchdog(ros_args: list[str]) -> list[str]:
 
 @pytest.fixture(scope='module')
 def clock_stall(tmp_path_factory):
-    """A motion-capture flight whose simulator is stopped (SIGSTOP) 1.5 s at sim time 2 s."""
+    """A motion-capture flight whose simulator is stopped (SIGSTOP) 1.5 s once this test has
+    seen sim time 2 s."""
     import rclpy
     from rclpy.context import Context
     from conftest import next_domain_id
@@ -323,7 +324,10 @@ def clock_stall(tmp_path_factory):
             state['resumed'] = True
 
     try:
-        specs = mission_specs(_short_scenario(out, 8.0), out, 8.0, supervisor=False)
+        # 30 s of sim time (about 6 s of wall time): this test's own subscriber must see /clock
+        # pass 2 s while the flight is still on, however late its discovery ends (an 8 s flight
+        # once ended, at 4.9x real time, before it had heard any /clock)
+        specs = mission_specs(_short_scenario(out, 30.0), out, 30.0, supervisor=False)
         for spec in specs:  # the controllers' flight watchdog, not the lockstep one
             if spec.name in ('front_autopilot', 'rear_controller'):
                 spec.ros_args = flight_watchdog(spec.ros_args)

@@ -185,7 +185,7 @@ def _source(info) -> float:
 # reached it 7.7-8.4 s after its start in one run; future_tolerance_s 1.0: its /clock lagged the
 # motion-capture stamps by up to 0.84 s). None of them is a criterion of cases 21 and 22.
 SUPERVISOR_UNDER_LOAD: dict[str, object] = {}
-# In the geofence flights also liveliness_enabled false: its 0.3 s DDS lease was lost now and
+# In the geofence flights also liveliness_enabled false: its DDS lease (0.3 s then) was lost now and
 # then with every process alive (a 0.5-0.7 s hold), and a hold just before the breach freezes
 # the front UAV inside the fence and changes the flight (seen once: it overshot to x = 5.01 m
 # and came back).
