@@ -4,10 +4,12 @@ from __future__ import annotations
 import os
 import signal
 import sys
+import threading
 from collections.abc import Callable
 
 import rclpy
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
 from rclpy.node import Node
 
 from collab_uav_common.errors import ConfigError
@@ -48,6 +50,10 @@ def security_error(environ: dict[str, str] | None = None) -> str | None:
     return None
 
 
+#: How often the spin loop of :func:`run_node` looks for a stop request [s].
+SPIN_POLL_S = 0.1
+
+
 def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     """Create the node with ``factory`` and spin it until Ctrl-C or shutdown.
 
@@ -58,13 +64,22 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     if refused:
         print(f'[FATAL] {refused}', file=sys.stderr, flush=True)
         return 2
-    # rclpy's own SIGINT handler shuts the context down (spin then raises
-    # ExternalShutdownException) and chains to Python's, which raises KeyboardInterrupt wherever
-    # the main thread happens to be: inside a Task finaliser that prints a Traceback and is lost,
-    # or inside rclpy's take, which then fails half-way. Let rclpy's handler alone stop us.
-    signal.signal(signal.SIGINT, lambda _signum, _frame: None)
+    # SIGINT and SIGTERM only ask the spin loop below to stop; the node is then destroyed and
+    # rclpy shut down from the main thread, between callbacks. rclpy's own handlers are off:
+    # they shut the context down from inside the executor (which can deadlock: ros2/rclpy#944,
+    # #1646; seen here once, a controller that ignored SIGINT and SIGTERM until SIGKILL), and
+    # Python's default SIGINT raises KeyboardInterrupt wherever the main thread is, e.g. in a
+    # Task finaliser, which prints a Traceback and is lost. A second signal stops at once.
+    stop = threading.Event()
+
+    def request_stop(_signum, _frame) -> None:
+        if stop.is_set():
+            raise KeyboardInterrupt
+        stop.set()
+    signal.signal(signal.SIGINT, request_stop)
+    signal.signal(signal.SIGTERM, request_stop)
     try:
-        rclpy.init(args=args)
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except RuntimeError as err:  # rclpy's RCLError; with Enforce and no security: fail closed
         if os.environ.get('ROS_SECURITY_ENABLE', '').lower() == 'true':
             print('[FATAL] DDS security is enabled (ROS_SECURITY_STRATEGY=Enforce) but cannot '
@@ -88,15 +103,17 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
         warning = discovery_warning()
         if warning:
             node.get_logger().warning(warning)
-        rclpy.spin(node)
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        # the stop request is seen within SPIN_POLL_S: spin_once returns at least that often
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=SPIN_POLL_S)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except Exception:  # noqa: BLE001 - re-raised unless it is the shutdown race below
-        # A SIGINT that lands inside rclpy's own machinery (a Task finaliser, a take in
-        # progress) shuts the context down under the executor, which then raises an RCLError
-        # ("the given context is not valid") or a pybind11 conversion RuntimeError instead of
-        # ExternalShutdownException. After a requested shutdown that is a clean stop, not a
-        # crash; while the context is still valid it is a real error and propagates.
+    except Exception:  # noqa: BLE001 - re-raised unless the context was shut down under us
+        # If something else shut the context down while the executor was inside rclpy (an
+        # RCLError "the given context is not valid", a pybind11 conversion error), that is a
+        # stop, not a crash; while the context is still valid it is a real error.
         if rclpy.ok():
             raise
     finally:
