@@ -255,7 +255,7 @@ class BridgeNode(Node):
         self.camera = None
         if c.video:
             self.image_pub = self.create_publisher(Image, 'front_camera/image_raw',
-                                                   qos.SENSOR_OUT)
+                                                   qos.IMAGE_OUT)
             self.info_pub = self.create_publisher(CameraInfo, 'front_camera/camera_info',
                                                   qos.SENSOR_OUT)
             self.camera = self._load_camera(c.camera_file)

@@ -481,7 +481,7 @@ class SimulatorNode(Node):
         self.camera_rng = np.random.default_rng([self.sim.seed, 7])
         ns = c.camera_vehicle
         self.image_pub = self.create_publisher(Image, f'/{ns}/front_camera/image_raw',
-                                               qos.SENSOR_OUT)
+                                               qos.IMAGE_OUT)
         self.info_pub = self.create_publisher(CameraInfo, f'/{ns}/front_camera/camera_info',
                                               qos.SENSOR_OUT)
         self.camera_period = 1.0 / c.camera_rate_hz

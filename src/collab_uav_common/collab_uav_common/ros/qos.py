@@ -3,10 +3,11 @@
 | profile    | use                                        | settings                                      |
 |------------|--------------------------------------------|-----------------------------------------------|
 | SENSOR_IN  | subscribing to camera/IMU/mocap streams    | best effort, volatile, depth 5 (REP 2003)     |
-| SENSOR_OUT | publishing sensor streams                  | reliable, depth 10, offers a 0.1 s deadline   |
-| STATE      | estimator and simulator state              | reliable, depth 10                            |
+| SENSOR_OUT | publishing sensor streams                  | reliable, depth 100, offers a 0.1 s deadline  |
+| IMAGE_OUT  | publishing camera images                   | reliable, depth 10, offers a 0.1 s deadline   |
+| STATE      | estimator and simulator state              | reliable, depth 100                           |
 | STATE_OUT  | publishing a controller's state input      | STATE, offers a 0.1 s deadline                |
-| COMMAND    | cmd_vel, takeoff/land/reset, references    | reliable, depth 10: a dropped stop matters    |
+| COMMAND    | cmd_vel, takeoff/land/reset, references    | reliable, depth 100: a dropped stop matters   |
 | COMMAND_STREAM | publishing cmd_vel from a controller   | COMMAND + automatic liveliness, lease 0.25 s  |
 | LIVELINESS_WATCH | the supervisor's liveliness watch    | COMMAND + requested lease 0.25 s              |
 | LATCHED    | calibration, static info                   | reliable, transient local, depth 1            |
@@ -38,14 +39,23 @@ def requesting_deadline(profile: QoSProfile, seconds: float) -> QoSProfile:
 
 offering_deadline = requesting_deadline  # the same policy, read from the writer's side
 
+# History depth of the small-message profiles. A reliable KEEP_LAST writer overwrites what a slow
+# reader has not acknowledged once its history is full, so the bag recorder of a lockstep mission
+# (which runs as fast as the graph, 120 commands/s and more) lost 7 cmd_vel messages on a loaded
+# machine with depth 10: 100 holds about a second of any stream. Images keep 10 (IMAGE_OUT).
+HISTORY_DEPTH = 100
+
 SENSOR_IN = qos_profile_sensor_data
-SENSOR_OUT = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+SENSOR_OUT = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=HISTORY_DEPTH,
                         reliability=ReliabilityPolicy.RELIABLE,
                         deadline=Duration(seconds=OFFERED_DEADLINE_S))
-STATE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+IMAGE_OUT = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                       reliability=ReliabilityPolicy.RELIABLE,
+                       deadline=Duration(seconds=OFFERED_DEADLINE_S))
+STATE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=HISTORY_DEPTH,
                    reliability=ReliabilityPolicy.RELIABLE)
 STATE_OUT = offering_deadline(STATE, OFFERED_DEADLINE_S)
-COMMAND = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+COMMAND = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=HISTORY_DEPTH,
                      reliability=ReliabilityPolicy.RELIABLE)
 # A controller's command stream carries a DDS liveliness lease: when its process dies (kill -9,
 # an exception that ends it), the middleware itself tells the safety supervisor within about one
@@ -57,7 +67,7 @@ COMMAND = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
 # a hung node is the heartbeat's job. Subscribers that request no lease (the bridge, the
 # simulator, the recorder) stay compatible: an offered lease only has to be <= the requested one.
 LIVELINESS_LEASE_S = 0.25
-COMMAND_STREAM = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+COMMAND_STREAM = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=HISTORY_DEPTH,
                             reliability=ReliabilityPolicy.RELIABLE,
                             liveliness=LivelinessPolicy.AUTOMATIC,
                             liveliness_lease_duration=Duration(seconds=LIVELINESS_LEASE_S))

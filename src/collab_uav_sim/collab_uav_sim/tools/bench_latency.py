@@ -143,7 +143,7 @@ def run(frames: int = 300, warmup: int = 30, fps: float = 30.0, hd: bool = False
                 camera_diag.update({kv.key: kv.value for kv in status.values})
 
     node.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics, qos.STATE)
-    image_pub = node.create_publisher(Image, '/rear/front_camera/image_raw', qos.SENSOR_OUT)
+    image_pub = node.create_publisher(Image, '/rear/front_camera/image_raw', qos.IMAGE_OUT)
     flow_pub = node.create_publisher(TwistStamped, '/rear/velocity', qos.SENSOR_OUT)
     imu_pub = node.create_publisher(Imu, '/rear/imu', qos.SENSOR_OUT)
     sonar_pubs = [node.create_publisher(Range, f'/{n}/sonar_height', qos.SENSOR_OUT)
