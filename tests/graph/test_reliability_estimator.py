@@ -8,6 +8,8 @@ read from the bag.
 """
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pytest
 
@@ -39,8 +41,12 @@ def target_lost(tmp_path_factory):
     specs = mission_specs(SCENARIO, out, scenario.duration_s, supervisor=False)
     specs += safety_specs(scenario, estimator=True)
     try:
+        def landed_a_while_ago() -> bool:  # the flight ends 4 s (wall) after the land
+            land = next((t for t, a in watcher.actions if a == 'land_both'), None)
+            return land is not None and time.monotonic() - land > 4.0
         bag_dir, codes = fly(specs, out, domain, timeout_s=150.0,
-                             during=lambda graph, _t: (watcher.spin(0.05), graph.check()))
+                             during=lambda graph, _t: (watcher.spin(0.05), graph.check()),
+                             until=landed_a_while_ago)
         watcher.spin(0.2)
     finally:
         watcher.close()

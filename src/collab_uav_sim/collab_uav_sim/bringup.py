@@ -142,6 +142,13 @@ class Graph:
             alive = [n for n in order if self.procs[n].poll() is None]
             if not alive:
                 break
+            if sig == signal.SIGKILL:  # a process that would not stop: its stacks to its log
+                for n in alive:
+                    try:
+                        os.kill(self.procs[n].pid, signal.SIGUSR1)
+                    except ProcessLookupError:
+                        pass
+                time.sleep(0.3)
             for n in alive:
                 try:
                     os.killpg(self.procs[n].pid, sig)

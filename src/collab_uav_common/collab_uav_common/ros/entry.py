@@ -1,6 +1,7 @@
 """The one ``main()`` every node uses: init, spin, shut down; a bad configuration exits non-zero."""
 from __future__ import annotations
 
+import faulthandler
 import os
 import signal
 import sys
@@ -70,6 +71,9 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     # #1646; seen here once, a controller that ignored SIGINT and SIGTERM until SIGKILL), and
     # Python's default SIGINT raises KeyboardInterrupt wherever the main thread is, e.g. in a
     # Task finaliser, which prints a Traceback and is lost. A second signal stops at once.
+    # A process that will not stop can be asked where it is: SIGUSR1 writes every thread's
+    # stack to stderr (collab_uav_sim.bringup.Graph.stop sends it before its SIGKILL).
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
     stop = threading.Event()
 
     def request_stop(_signum, _frame) -> None:
