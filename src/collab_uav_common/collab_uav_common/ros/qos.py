@@ -28,13 +28,18 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSPro
 OFFERED_DEADLINE_S = 0.1
 
 
+_POLICIES = ('history', 'depth', 'reliability', 'durability', 'lifespan', 'deadline',
+             'liveliness', 'liveliness_lease_duration')
+
+
+def derived(profile: QoSProfile, **changes) -> QoSProfile:
+    """A copy of ``profile`` with the given policies changed (``depth=1``, ``deadline=...``)."""
+    return QoSProfile(**{**{k: getattr(profile, k) for k in _POLICIES}, **changes})
+
+
 def requesting_deadline(profile: QoSProfile, seconds: float) -> QoSProfile:
     """A copy of ``profile`` that requests (reader) or offers (writer) a ``seconds`` deadline."""
-    return QoSProfile(history=profile.history, depth=profile.depth,
-                      reliability=profile.reliability, durability=profile.durability,
-                      liveliness=profile.liveliness,
-                      liveliness_lease_duration=profile.liveliness_lease_duration,
-                      deadline=Duration(seconds=seconds))
+    return derived(profile, deadline=Duration(seconds=seconds))
 
 
 offering_deadline = requesting_deadline  # the same policy, read from the writer's side
@@ -49,9 +54,7 @@ SENSOR_IN = qos_profile_sensor_data
 SENSOR_OUT = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=HISTORY_DEPTH,
                         reliability=ReliabilityPolicy.RELIABLE,
                         deadline=Duration(seconds=OFFERED_DEADLINE_S))
-IMAGE_OUT = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
-                       reliability=ReliabilityPolicy.RELIABLE,
-                       deadline=Duration(seconds=OFFERED_DEADLINE_S))
+IMAGE_OUT = derived(SENSOR_OUT, depth=10)
 STATE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=HISTORY_DEPTH,
                    reliability=ReliabilityPolicy.RELIABLE)
 STATE_OUT = offering_deadline(STATE, OFFERED_DEADLINE_S)
@@ -67,15 +70,10 @@ COMMAND = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=HISTORY_DEPTH,
 # a hung node is the heartbeat's job. Subscribers that request no lease (the bridge, the
 # simulator, the recorder) stay compatible: an offered lease only has to be <= the requested one.
 LIVELINESS_LEASE_S = 0.25
-COMMAND_STREAM = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=HISTORY_DEPTH,
-                            reliability=ReliabilityPolicy.RELIABLE,
-                            liveliness=LivelinessPolicy.AUTOMATIC,
-                            liveliness_lease_duration=Duration(seconds=LIVELINESS_LEASE_S))
+COMMAND_STREAM = derived(COMMAND, liveliness=LivelinessPolicy.AUTOMATIC,
+                         liveliness_lease_duration=Duration(seconds=LIVELINESS_LEASE_S))
 # The reader side: only a reader that requests a finite lease gets liveliness-changed events.
-LIVELINESS_WATCH = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
-                              reliability=ReliabilityPolicy.RELIABLE,
-                              liveliness=LivelinessPolicy.AUTOMATIC,
-                              liveliness_lease_duration=Duration(seconds=LIVELINESS_LEASE_S))
+LIVELINESS_WATCH = derived(COMMAND_STREAM, depth=1)
 LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                      reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
