@@ -20,6 +20,7 @@ from sensor_msgs.msg import Imu
 from collab_uav_common.geometry import quaternion_from_rpy
 from collab_uav_common.ros import qos
 from collab_uav_common.ros.conversions import seconds_to_stamp
+from collab_uav_control.controller_base_node import REJECTION_REPORT_S
 from collab_uav_control.controllers import (FrontAutopilot, RearController, RelativeState,
                                             VehicleState)
 from collab_uav_control.gains import vehicle_gains
@@ -142,6 +143,9 @@ def test_front_nan_state_is_rejected_and_never_reaches_the_wire(front):
     h.set_time(1.0)
     h.pub('/front/reference', PoseStamped).publish(pose_msg(1.0, (1.0, 0.0, 1.0)))
     spin_until(ex, lambda: node.references.has_any())
+    # the worst case for the report: the watchdog's 'stale: state' transition has just published
+    # /diagnostics when the NaN arrives
+    spin_until(ex, lambda: False, timeout_s=0.1)
     h.pub('/mocap/front/pose', PoseStamped).publish(pose_msg(1.0, (math.nan, 0.0, 1.0)))
     assert spin_until(ex, lambda: node.guard.rejected['state'] == 1)
     # its period is answered at once with hover, stamped with the sample's time (case 8), and
@@ -149,7 +153,11 @@ def test_front_nan_state_is_rejected_and_never_reaches_the_wire(front):
     assert spin_until(ex, lambda: len(h.commands) >= 1)
     spin_until(ex, lambda: False, timeout_s=0.2)
     assert node.commands_published == node.hover_commands >= 1  # then the watchdog's hovers
-    # the health flag: the rejection is in /diagnostics at once, not at the next 1 s period
+    # the health flag: the rejection is in /diagnostics within REJECTION_REPORT_S of steady time,
+    # not at the next 1 s period. The fake steady clock stands still unless the test moves it, and
+    # a diagnostics message published just before the rejection (the watchdog's 'stale: state'
+    # transition) holds the report back for that long: move it on past that.
+    steady.t += 2 * REJECTION_REPORT_S  # twice: 1000.05 - 1000.0 rounds below 0.05
     assert spin_until(ex, lambda: '1' in flags, timeout_s=0.5)
     assert h.commands[0].header.stamp.sec == 1 and h.commands[0].header.stamp.nanosec == 0
     for msg in h.commands:
