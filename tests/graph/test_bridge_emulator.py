@@ -96,7 +96,11 @@ class Collector:
         return time.monotonic()
 
     def action(self, name):
-        self.action_pubs[name].publish(self.Empty())
+        # Sent once, as an operator does: first wait until the bridge subscribes (DDS matching
+        # can finish after the bridge's drone handshake; an unmatched publish is lost).
+        pub = self.action_pubs[name]
+        wait_for(lambda: pub.get_subscription_count() > 0, 10.0, f'the bridge to subscribe {name}')
+        pub.publish(self.Empty())
 
     def diag_value(self, key):
         for _, array in reversed(self.get('diagnostics')):

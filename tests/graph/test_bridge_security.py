@@ -53,7 +53,8 @@ class Collector:
         self.node = rclpy.create_node('security_test', context=context)
         self.lock = threading.Lock()
         self.diags: list[tuple[float, object]] = []  # (receive time, DiagnosticStatus)
-        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, qos.STATE)
+        self.diag_sub = self.node.create_subscription(DiagnosticArray, '/diagnostics',
+                                                      self._on_diag, qos.STATE)
         self.cmd_pub = self.node.create_publisher(TwistStamped, f'{NS}/cmd_vel', qos.COMMAND)
         self.action_pubs = {a: self.node.create_publisher(Empty, f'{NS}/{a}', qos.COMMAND)
                             for a in ('takeoff', 'land', 'security_reset')}
@@ -90,7 +91,11 @@ class Collector:
         self.cmd_pub.publish(self.Twist())
 
     def action(self, name):
-        self.action_pubs[name].publish(self.Empty())
+        # Sent once, as an operator does: first wait until the bridge subscribes (DDS matching
+        # can finish after the bridge's drone handshake; an unmatched publish is lost).
+        pub = self.action_pubs[name]
+        wait_for(lambda: pub.get_subscription_count() > 0, 10.0, f'the bridge to subscribe {name}')
+        pub.publish(self.Empty())
 
     def close(self):
         self._stop.set()
@@ -184,6 +189,9 @@ def test_uncommanded_landing_takeoff_and_config_raise_security_diagnostics_withi
             time.sleep(0.05)
         assert drone.injections == []
         assert collector.first_alarm(t_start) is None, 'a commanded take-off raised an alarm'
+        # the alarm is published once, at once: our subscription must already hear the bridge
+        wait_for(lambda: collector.diag_sub.get_publisher_count() > 0, 10,
+                 "the bridge's /diagnostics")
 
         # --- 1. a third party lands it while the bridge commands "fly" -------------------------
         with runner.lock:
