@@ -82,6 +82,12 @@ def test_relative_estimate_tracks_the_truth_and_camera_fixes_flow(vision_x_bag):
     te, est, _ = pose_series(vision_x_bag, '/rear/relative_pose', stamp='header')
     tt, _, _ = pose_series(vision_x_bag, '/rear/target_pose', stamp='header')
     assert len(tt) > 0.9 * DURATION_S * 30, 'camera fixes missing'
+    # camera-synchronous lockstep: a period waits for the camera pipeline's answer to the frames
+    # before it, so each fix is out within a period or two of sim time of its exposure (without
+    # the wait, a loaded machine let the lockstep outrun the camera node by 3 s)
+    tl, _, _ = pose_series(vision_x_bag, '/rear/target_pose', stamp='log')
+    assert np.max(np.asarray(tl) - np.asarray(tt)) < 3 * 0.065, np.max(np.asarray(tl) - tt)
+    assert len(vision_x_bag['/rear/camera_frames_done']) >= len(tt)
     # one estimate per period, stamped with the period's time (repeats carry the same stamp)
     stamps = np.unique(te)
     np.testing.assert_allclose(np.diff(stamps), 0.065, atol=1e-6)

@@ -150,6 +150,93 @@ def test_a_lost_command_stream_flies_the_bridge_watchdog_then_rejoins_the_lockst
         fake.node.destroy_node()
 
 
+class FakeCamera:
+    """A camera pipeline that returns each frame's header on /rear/camera_frames_done some
+    ``delay_s`` of wall time after the frame came (processing), except frames stamped inside
+    ``silent`` (a hung pipeline)."""
+
+    def __init__(self, context, delay_s=0.03, silent=(float('inf'), float('inf'))):
+        from rclpy.node import Node
+        from sensor_msgs.msg import Image
+        from std_msgs.msg import Header
+
+        from collab_uav_common.ros import qos
+        self.node = Node('fake_camera', context=context)
+        self.delay_s, self.silent = delay_s, silent
+        self.pending: list[tuple[float, object]] = []
+        self.acked: list[float] = []
+        self.pub = self.node.create_publisher(Header, '/rear/camera_frames_done', qos.STATE)
+        self.node.create_subscription(Image, '/rear/front_camera/image_raw',
+                                      lambda m: self.pending.append((time.monotonic(),
+                                                                     m.header)), qos.STATE)
+        self.node.create_timer(0.005, self._answer)
+
+    def _answer(self):
+        now = time.monotonic()
+        while self.pending and self.pending[0][0] + self.delay_s <= now:
+            _, header = self.pending.pop(0)
+            t = header.stamp.sec + header.stamp.nanosec * 1e-9
+            if not self.silent[0] <= t < self.silent[1]:
+                self.acked.append(t)
+                self.pub.publish(header)
+
+
+def fly_with_camera(ros_context, camera, **params):
+    """Fly 1.3 s with the camera; return, per period advance, (sim time, newest frame published,
+    newest frame acknowledged, camera absent)."""
+    sim = make(ros_context, duration_s=1.3, camera_enabled=True, **params)
+    fake = FakeControllers(ros_context)
+    advances = []
+    advance = sim._advance
+
+    def spy(commands):
+        advances.append((round(sim.sim.time, 6), sim._frame_published_ns * 1e-9,
+                         sim._frame_done_ns * 1e-9, sim.camera_absent))
+        advance(commands)
+    sim._advance = spy
+    ex = SingleThreadedExecutor(context=ros_context)
+    for node in (sim, fake.node, camera.node):
+        ex.add_node(node)
+    try:
+        assert spin(ex, lambda: sim.done, 30.0)
+        return sim, advances
+    finally:
+        ex.shutdown()
+        sim.destroy_node()
+        fake.node.destroy_node()
+        camera.node.destroy_node()
+
+
+def test_camera_lockstep_advances_only_once_the_frames_before_are_acknowledged(ros_context):
+    camera = FakeCamera(ros_context, delay_s=0.03)
+    sim, advances = fly_with_camera(ros_context, camera,
+                                    camera_ack_topic='/rear/camera_frames_done')
+    assert sim.step_count == 20 and sim.camera_ack_timeouts == 0
+    assert len(camera.acked) >= 38  # 30 Hz frames over 1.3 s, each answered
+    for t, published, done, absent in advances:
+        assert published >= 0.0 and done >= published and not absent, (t, published, done)
+    # the negative control: without the acknowledgement topic the simulator runs ahead of a
+    # pipeline that needs 30 ms per frame
+    camera = FakeCamera(ros_context, delay_s=0.03)
+    _, advances = fly_with_camera(ros_context, camera)
+    assert any(done < published for _, published, done, _ in advances)
+
+
+def test_a_silent_camera_pipeline_is_waited_for_once_then_rejoins(ros_context):
+    # frames exposed in [0.5 s, 0.8 s) are never answered (a hung pipeline)
+    camera = FakeCamera(ros_context, delay_s=0.0, silent=(0.5, 0.8))
+    sim, advances = fly_with_camera(ros_context, camera,
+                                    camera_ack_topic='/rear/camera_frames_done',
+                                    camera_ack_timeout_s=0.3)
+    assert sim.step_count == 20
+    assert sim.camera_ack_timeouts == 1 and not sim.camera_absent  # back in lockstep
+    absent = [t for t, _, _, a in advances if a]
+    assert absent and 0.5 <= min(absent) and max(absent) < 0.8 + 0.2, absent
+    for t, published, done, a in advances:
+        if t >= 0.8 + 0.2:
+            assert done >= published and not a, (t, published, done)
+
+
 def test_unknown_lockstep_vehicle_is_a_config_error(ros_context):
     from collab_uav_common.errors import ConfigError
     with pytest.raises(ConfigError, match="'lockstep_vehicles'"):

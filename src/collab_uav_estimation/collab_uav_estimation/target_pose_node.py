@@ -11,7 +11,8 @@ published as ``target_pose`` (PoseWithCovarianceStamped, stamped with the image 
 ``rear/base_link``): x, y, z, yaw of the front UAV with the first-order covariance of RPnP (pixel
 noise at least the reprojection RMS: the quality of the fix is in the covariance). Rejected frames
 (too few markers, reprojection outlier, ...) are not published; they are counted by reason.
-``/diagnostics`` reports frames received, measured and rejected, frames dropped (gaps in the image
+``camera_frames_done`` (std_msgs/Header) returns each frame's header once the node is done with it,
+after its fix: the acknowledgement a lockstep simulator waits for. ``/diagnostics`` reports frames received, measured and rejected, frames dropped (gaps in the image
 stamps), the per-frame processing time (median, max), the frames' age on arrival (node clock
 minus image stamp: camera latency plus transport) and the last fix's reprojection RMS, markers
 used and planar-flip ratio.
@@ -28,6 +29,7 @@ from geometry_msgs.msg import PoseWithCovarianceStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import Image, Imu
+from std_msgs.msg import Header
 
 from collab_uav_common.geometry import rpy_from_quaternion
 from collab_uav_common.params import param
@@ -73,6 +75,10 @@ class TargetPoseNode(Node):
         self.pose_pub = self.create_publisher(PoseWithCovarianceStamped, 'target_pose',
                                               qos.STATE)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', qos.STATE)
+        # Each frame's header once the pipeline is done with it (its fix published, or the frame
+        # rejected): a lockstep simulator waits for it (camera_ack_topic), and a recording shows
+        # which frames were processed when.
+        self.done_pub = self.create_publisher(Header, 'camera_frames_done', qos.STATE)
         self.frames = 0
         self.measured = 0
         self.dropped = 0
@@ -98,6 +104,12 @@ class TargetPoseNode(Node):
             self._roll_pitch = (roll, pitch)
 
     def _on_image(self, msg: Image) -> None:
+        try:
+            self._process(msg)
+        finally:
+            self.done_pub.publish(msg.header)
+
+    def _process(self, msg: Image) -> None:
         start = time.perf_counter()
         t = em.header_seconds(msg)
         # age of the frame on arrival, node clock minus image stamp: camera latency + transport

@@ -9,10 +9,16 @@ when every vehicle in ``lockstep_vehicles`` has sent a ``cmd_vel`` stamped with 
 one does not within ``command_timeout_s`` (wall clock), its command stream counts as lost (its
 controller crashed or hung): as the AR.Drone bridge would, the simulator flies that vehicle's last
 command until 0.25 s of sim time after it, then hovers it, counts and reports it, and no longer
-waits for it, so the rest of the formation flies on at the lockstep's speed; the vehicle rejoins
-the lockstep with its first command for a current period. A period's outputs are re-sent every ``resend_period_s`` while waiting, so a lost
-message during discovery cannot stall the run. Real-time mode steps on the wall clock with the
-latest commands. A run is a pure function of the scenario and the seed.
+waits for it, so the rest of the formation flies on at the lockstep's speed; the vehicle rejoins the
+lockstep with its first command for a current period. A period's outputs are re-sent every
+``resend_period_s`` while waiting, so a lost message during discovery cannot stall the run. With
+``camera_ack_topic`` set (camera missions in lockstep), a period also waits until the camera
+pipeline has acknowledged every frame already published (it returns each frame's header once its fix
+is out or the frame is rejected): the fixes then reach the relative estimator within a period of sim
+time however slow the machine, instead of queueing behind a lockstep that outruns the camera node (a
+fresh-clone run saw fixes 3 s of sim time late and a 25 cm estimation error). A pipeline silent for
+``camera_ack_timeout_s`` is not waited for again until it answers. Real-time mode steps on the wall
+clock with the latest commands. A run is a pure function of the scenario and the seed.
 
 Faults: the scenario's ``faults:`` (collab_uav_sim.faults) are applied at exact sim times: camera
 frames dropped or rendered with the target displaced, sensor samples dropped or corrupted before
@@ -32,7 +38,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import BatteryState, CameraInfo, Image, Imu, Range
-from std_msgs.msg import Empty, String
+from std_msgs.msg import Empty, Header, String
 
 from collab_uav_common.errors import ConfigError
 from collab_uav_common.geometry import quaternion_from_rpy
@@ -88,6 +94,15 @@ class SimulatorConfig:
                                     '(stamps keep the exposure time)', unit='s', low=0.0,
                                     high=1.0, read_only=True)
     camera_hd: bool = param(False, 'render 1280x720 instead of 640x360', read_only=True)
+    camera_ack_topic: str = param(
+        '', 'lockstep: the topic (std_msgs/Header) on which the camera pipeline returns the '
+        'header of each frame it is done with; a period then also waits until the frames '
+        'already published are acknowledged, so their fixes reach the estimator within a period '
+        'whatever the load of the machine. Empty: frames are not waited for', read_only=True)
+    camera_ack_timeout_s: float = param(2.0, 'lockstep: a camera pipeline that has not '
+                                        'acknowledged a frame after this wall time is not '
+                                        'waited for again until it acknowledges one', unit='s',
+                                        low=0.01, high=60.0)
     publish_sensors: bool = param(True, 'publish imu, velocity, sonar_height, battery',
                                   read_only=True)
     diagnostics_period_s: float = param(1.0, 'diagnostics period (wall)', unit='s', low=0.05,
@@ -158,12 +173,26 @@ class SimulatorNode(Node):
         # What this run is, for reports computed from the bag alone.
         self.scenario_pub = self.create_publisher(String, '/sim/scenario', qos.LATCHED)
         self.scenario_pub.publish(String(data=self._scenario_json(seed)))
+        # Where the run is (waiting, running, complete), latched: a process that joins late, or
+        # whose /clock subscription matched only after a short run ended, still learns the end.
+        self.status_pub = self.create_publisher(String, '/sim/status', qos.LATCHED)
+        self.status_pub.publish(String(data='waiting'))
         self._published_refs = 0
         self._published_rel_refs = 0
         self._sent_refs: list[tuple[PoseStamped, object]] = []
         self.camera = None
         if c.camera_enabled:
             self._setup_camera()
+        # Camera-synchronous lockstep: the stamp of the last frame published and of the newest
+        # frame the camera pipeline has acknowledged (ns); an unanswering pipeline is 'absent'.
+        self.camera_sync = bool(c.camera_ack_topic) and c.camera_enabled and c.mode == 'lockstep'
+        self._frame_published_ns = -1
+        self._frame_done_ns = -1
+        self.camera_absent = False
+        self._camera_unanswered_ns = -1  # the frame its silence began with
+        self.camera_ack_timeouts = 0
+        if self.camera_sync:
+            self.create_subscription(Header, c.camera_ack_topic, self._on_frame_done, qos.STATE)
 
         # --- state of the run -------------------------------------------------------------------
         self.step_count = 0
@@ -239,6 +268,22 @@ class SimulatorNode(Node):
             self.pending[name].setdefault(stamp_ns, command)
             self._maybe_advance()
 
+    def _on_frame_done(self, header: Header) -> None:
+        stamp_ns = header.stamp.sec * NS_PER_S + header.stamp.nanosec
+        self._frame_done_ns = max(self._frame_done_ns, stamp_ns)
+        if self.camera_absent and stamp_ns >= self._camera_unanswered_ns:
+            # it answers a frame from its silence on: wait for it again (it may be behind)
+            self.camera_absent = False
+            self.get_logger().info(f'camera pipeline answers again at t={self.sim.time:.3f} s: '
+                                   f'frames in lockstep again')
+        if self._accepting:
+            self._maybe_advance()
+
+    def _frames_answered(self) -> bool:
+        """Every frame published so far has been acknowledged (or is not waited for)."""
+        return (not self.camera_sync or self.camera_absent
+                or self._frame_done_ns >= self._frame_published_ns)
+
     def _on_action(self, name: str, action: str) -> None:
         getattr(self.sim, action)(name)
         self.get_logger().info(f'{name}: {action}')
@@ -259,6 +304,7 @@ class SimulatorNode(Node):
             settled = self._ready_since is not None and now - self._ready_since > 0.5
             if settled or now - self._wait_started > self.config.startup_timeout_s:
                 self._started = True
+                self.status_pub.publish(String(data='running'))
                 self.scenario_pub.publish(String(data=self._scenario_json(self.sim.seed)))
                 self._publish_period()
             return
@@ -280,15 +326,32 @@ class SimulatorNode(Node):
                     f'command stream is lost; its last command flies until '
                     f'{COMMAND_WATCHDOG_S} s after it, then it hovers (bridge watchdog); the '
                     f'lockstep no longer waits for it')
+            if not self._frames_answered():
+                self._camera_ack_timed_out(timeout)
+            self._maybe_advance()
+        elif (not self._frames_answered() and self.step_count > 0
+              and waited > self.config.camera_ack_timeout_s):
+            self._camera_ack_timed_out(self.config.camera_ack_timeout_s)
             self._maybe_advance()
         elif now - self._last_publish > self.config.resend_period_s:
             self.resends += 1
             self._publish_period(resend=True)
 
+    def _camera_ack_timed_out(self, timeout_s: float) -> None:
+        self.camera_ack_timeouts += 1
+        self.camera_absent = True
+        self._camera_unanswered_ns = self._frame_published_ns
+        self.get_logger().warning(
+            f'camera pipeline: no acknowledgement of the frame stamped '
+            f'{self._frame_published_ns * 1e-9:.3f} s within {timeout_s} s; the lockstep goes '
+            f'on without waiting for frames until it answers again')
+
     def _controllers_ready(self) -> bool:
         for name in self.config.lockstep_vehicles:
             if self.count_publishers(f'/{name}/cmd_vel') == 0:
                 return False
+        if self.camera_sync and self.count_publishers(self.config.camera_ack_topic) == 0:
+            return False
         recorder = self.config.wait_for_recorder
         if recorder:
             topics = ['/clock', '/sim/relative_pose', '/front/reference', '/sim/scenario',
@@ -303,7 +366,7 @@ class SimulatorNode(Node):
     def _maybe_advance(self) -> None:
         stamp_ns = to_ns(self.sim.time)
         waiting = [n for n in self.config.lockstep_vehicles if n not in self.absent]
-        if all(stamp_ns in self.pending[n] for n in waiting):
+        if all(stamp_ns in self.pending[n] for n in waiting) and self._frames_answered():
             commands = {n: self.pending[n].pop(stamp_ns) for n in waiting}
             for n in waiting:
                 self._last_fresh_s[n] = self.sim.time
@@ -351,6 +414,7 @@ class SimulatorNode(Node):
 
     def _finish(self) -> None:
         self.done = True
+        self.status_pub.publish(String(data='complete'))
         wall = time.monotonic() - self._wall_start
         self.get_logger().info(
             f'scenario complete at t={self.sim.time:.3f} s after {self.step_count} periods, '
@@ -531,6 +595,8 @@ class SimulatorNode(Node):
                 self._initial_frame = (image, info)
             self.info_pub.publish(info)
             self.image_pub.publish(image)
+            self._frame_published_ns = (image.header.stamp.sec * NS_PER_S
+                                        + image.header.stamp.nanosec)
 
     # ------------------------------------------------------------------------------ diagnostics
     def _publish_diagnostics(self) -> None:
@@ -547,6 +613,9 @@ class SimulatorNode(Node):
         if self.camera is not None:
             values['frames_rendered'] = self.frames_rendered
             values['frames_dropped'] = self.frames_dropped
+        if self.camera_sync:
+            values['camera_ack_timeouts'] = self.camera_ack_timeouts
+            values['camera_lockstep'] = 'absent' if self.camera_absent else 'waiting for frames'
         if self.faults:
             values['active_faults'] = ' '.join(self._active_faults) or 'none'
             values['faults_scheduled'] = len(self.faults.faults)

@@ -58,6 +58,9 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: Where the camera pipeline (target_pose_estimator in /rear) acknowledges each frame.
+CAMERA_ACK_TOPIC = '/rear/camera_frames_done'
+
 #: The controllers' input timeout in lockstep missions [s]: the simulator's command_timeout_s.
 LOCKSTEP_INPUT_TIMEOUT_S = 2.0
 
@@ -77,6 +80,8 @@ def graph_specs(scenario: Scenario, out: Path, args: argparse.Namespace,
         sim_args += ['-p', 'camera_enabled:=true']
         if mode == 'lockstep':  # one navdata sample per period: pair the rear IMU by stamp
             rear_sync = ['-p', 'camera_sync:=exact']
+            # and each period waits for the camera pipeline's answer to the frames before it
+            sim_args += ['-p', f'camera_ack_topic:={CAMERA_ACK_TOPIC}']
         else:
             rear_sync = []
     else:
@@ -116,30 +121,52 @@ def _list(values) -> str:
     return '[' + ','.join(f'{float(v)!r}' for v in values) + ']'
 
 
+#: A mission whose sim time has not moved for this long (wall) is stopped with an error [s]: a
+#: lockstep period waits at most the simulator's timeouts (2 s; 30 s before the first period).
+STALL_LIMIT_S = 120.0
+
+
 class Progress:
-    """Follows /clock from the mission process and prints sim time against the total."""
+    """Follows /clock from the mission process and prints sim time against the total; the run
+    is over when the simulator's latched ``/sim/status`` says ``complete`` (or /clock reaches the
+    duration), so a short run that ended before our /clock subscription matched is not waited
+    for forever."""
 
     def __init__(self, duration_s: float, quiet: bool):
         import rclpy
-        from rclpy.qos import QoSProfile, ReliabilityPolicy
         from rosgraph_msgs.msg import Clock
+        from std_msgs.msg import String
 
+        from collab_uav_common.ros import qos
         self.duration_s = duration_s
         self.quiet = quiet
         self.sim_time = 0.0
         self.started_wall: float | None = None
+        self.complete = False
+        self.last_progress_wall = time.monotonic()
         rclpy.init(args=[])
         self.node = rclpy.create_node('mission_progress')
-        self.node.create_subscription(
-            Clock, '/clock', self._on_clock,
-            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        self.node.create_subscription(Clock, '/clock', self._on_clock, qos.CLOCK)
+        self.node.create_subscription(String, '/sim/status', self._on_status, qos.LATCHED)
         self._last_print = 0.0
         self._tty = sys.stderr.isatty()
 
     def _on_clock(self, msg) -> None:
-        self.sim_time = msg.clock.sec + msg.clock.nanosec * 1e-9
+        t = msg.clock.sec + msg.clock.nanosec * 1e-9
+        if t > self.sim_time or self.started_wall is None:
+            self.last_progress_wall = time.monotonic()
+        self.sim_time = t
         if self.started_wall is None:
             self.started_wall = time.monotonic()
+
+    def _on_status(self, msg) -> None:
+        if msg.data == 'complete':
+            self.complete = True
+            self.sim_time = max(self.sim_time, self.duration_s)
+
+    def stalled_s(self) -> float:
+        """Wall time since sim time last moved (or since start-up, before the first /clock)."""
+        return time.monotonic() - self.last_progress_wall
 
     def spin(self, seconds: float) -> None:
         import rclpy
@@ -161,7 +188,7 @@ class Progress:
             print(line, file=sys.stderr, flush=True)
 
     def done(self) -> bool:
-        return self.sim_time >= self.duration_s - 1e-6
+        return self.complete or self.sim_time >= self.duration_s - 1e-6
 
     def close(self) -> None:
         import rclpy
@@ -236,6 +263,10 @@ def run(argv: list[str]) -> int:
                       f'(scheduled {t_kill:.2f} s)', file=sys.stderr)
                 graph.kill(victim)
             graph.check()
+            if progress.stalled_s() > STALL_LIMIT_S:
+                raise GraphError(f'the simulation made no progress for {STALL_LIMIT_S:.0f} s '
+                                 f'(sim time {progress.sim_time:.2f} s); see {out / "logs"}:\n'
+                                 + graph.tail('simulator'))
         progress.show(end='\n')
         flight_wall = (time.monotonic() - progress.started_wall
                        if progress.started_wall is not None else None)
