@@ -12,10 +12,10 @@ published as ``target_pose`` (PoseWithCovarianceStamped, stamped with the image 
 noise at least the reprojection RMS: the quality of the fix is in the covariance). Rejected frames
 (too few markers, reprojection outlier, ...) are not published; they are counted by reason.
 ``camera_frames_done`` (std_msgs/Header) returns each frame's header once the node is done with it,
-after its fix: the acknowledgement a lockstep simulator waits for. ``/diagnostics`` reports frames received, measured and rejected, frames dropped (gaps in the image
-stamps), the per-frame processing time (median, max), the frames' age on arrival (node clock
-minus image stamp: camera latency plus transport) and the last fix's reprojection RMS, markers
-used and planar-flip ratio.
+after its fix: the acknowledgement a lockstep simulator waits for. ``/diagnostics`` reports frames
+received, measured and rejected, frames dropped (gaps in the image stamps), the per-frame processing
+time (median, max), the frames' age on arrival (node clock minus image stamp: camera latency plus
+transport) and the last fix's reprojection RMS, markers used and planar-flip ratio.
 """
 from __future__ import annotations
 
