@@ -150,6 +150,35 @@ def test_a_lost_command_stream_flies_the_bridge_watchdog_then_rejoins_the_lockst
         fake.node.destroy_node()
 
 
+def test_period_0_imu_is_re_sent_to_a_subscriber_that_matched_late(ros_context):
+    """A camera-mode rear controller pairs its IMU by stamp, so it cannot answer period 0
+    without the t = 0 IMU sample; an IMU subscription that matches after the first publish must
+    still get it from the period's re-send, not wait out startup_timeout_s."""
+    from sensor_msgs.msg import Imu
+
+    from collab_uav_common.ros import qos
+    sim = make(ros_context, duration_s=0.26, resend_period_s=0.1, startup_timeout_s=20.0)
+    fake = FakeControllers(ros_context, answer=('front',))
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(sim)
+    ex.add_node(fake.node)
+
+    def on_imu(msg):
+        cmd = TwistStamped()
+        cmd.header.stamp = msg.header.stamp
+        fake.pubs['rear'].publish(cmd)
+    try:
+        assert spin(ex, lambda: sim._started)  # period 0 and its IMU sample are out
+        fake.node.create_subscription(Imu, '/rear/imu', on_imu, qos.SENSOR_IN)  # late
+        assert spin(ex, lambda: sim.done, 10.0)
+        assert sim.command_timeouts == {'front': 0, 'rear': 0}
+        assert sim.step_count == 4
+    finally:
+        ex.shutdown()
+        sim.destroy_node()
+        fake.node.destroy_node()
+
+
 class FakeCamera:
     """A camera pipeline that returns each frame's header on /rear/camera_frames_done some
     ``delay_s`` of wall time after the frame came (processing), except frames stamped inside

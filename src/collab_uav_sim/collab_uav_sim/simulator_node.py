@@ -444,7 +444,10 @@ class SimulatorNode(Node):
             self.relative_pub.publish(sm.pose_msg(
                 t, 'rear/base_link', truth.relative_position,
                 quaternion_from_rpy(0.0, 0.0, float(truth.relative_yaw))))
-        if self.step_count == 0 and not resend and self.config.publish_sensors:
+        if self.step_count == 0 and self.config.publish_sensors:
+            # re-sent with the period too: an IMU subscription that matched after the first
+            # publish (seen in a suite run) left the camera-mode rear controller, which pairs its
+            # IMU by stamp, without period 0 until the 30 s start-up timeout
             self._publish_initial_imu()
         if self.step_count == 0 and self.camera is not None:
             # The frame exposed at t = 0 with period 0 (like the initial IMU sample), so the
