@@ -231,3 +231,27 @@ def test_an_empty_recording_is_a_valid_bag_starting_at_zero(graph, tmp_path):
     assert info['message_count'] == 0
     assert info['starting_time']['nanoseconds_since_epoch'] == 0
     assert read_bag(tmp_path / 'bag') == {}
+
+
+def test_a_recorder_that_falls_behind_loses_no_reliable_message(graph, tmp_path):
+    """The recorder's Python callbacks can lag the graph by seconds (a lockstep mission runs as
+    fast as its controllers, two at once on two cores): its reliable subscriptions keep every
+    sample received until they are written. With a reader history of 100 (KEEP_LAST), a suite
+    run's bag lost 22 periods of /sim poses and a sixth of the velocity samples, and two
+    identical lockstep flights then reported different metrics."""
+    make, executor = graph
+    source = make('source')
+    # deep enough that the writer never overwrites: what is tested is the reader side
+    pub = source.create_publisher(PoseStamped, '/sim/front/pose', QoSProfile(depth=2000))
+    bag = tmp_path / 'bag'
+    recorder = BagRecorder(make('recorder'), bag, discovery_period_s=0.1,
+                           topics=['/sim/front/pose'])
+    assert spin_until(executor, lambda: pub.get_subscription_count() == 1)
+    for i in range(1000):  # the recorder's executor does not run meanwhile: it is "behind"
+        pub.publish(pose(i))
+    time.sleep(0.5)
+    assert spin_until(executor, lambda: recorder.counts['/sim/front/pose'] == 1000, 20.0), (
+        recorder.counts)
+    recorder.close()
+    xs = [m.pose.position.x for _, m in read_bag(bag)['/sim/front/pose']]
+    assert xs == [float(i) for i in range(1000)]

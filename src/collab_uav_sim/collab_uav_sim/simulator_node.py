@@ -35,6 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 from geometry_msgs.msg import PoseStamped, TwistStamped
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import BatteryState, CameraInfo, Image, Imu, Range
@@ -110,6 +111,10 @@ class SimulatorConfig:
     wait_for_recorder: str = param('', 'lockstep: before the first period, wait until the node '
                                    'of this name (a bag recorder) subscribes to the topics of '
                                    'the run, so the bag holds them from t = 0', read_only=True)
+
+
+#: At the end of a run, wait at most this long (wall) for the readers to acknowledge [s].
+FINAL_DELIVERY_S = 5.0
 
 
 class SimulatorNode(Node):
@@ -414,6 +419,19 @@ class SimulatorNode(Node):
 
     def _finish(self) -> None:
         self.done = True
+        # The end is announced once every reliable reader (the bag recorder above all) holds
+        # what was published: a mission stops the graph on 'complete', and a recorder starved of
+        # CPU had not yet received the last 14 periods of a suite run's flight when the simulator
+        # exited. Bounded, so a reader that never acknowledges cannot hold the run.
+        deadline = time.monotonic() + FINAL_DELIVERY_S
+        unacked = []
+        for pub in self.publishers:
+            left = deadline - time.monotonic()
+            if not pub.wait_for_all_acked(Duration(nanoseconds=max(int(left * 1e9), 0))):
+                unacked.append(pub.topic_name)
+        if unacked:
+            self.get_logger().warning(f'not every reader acknowledged the last messages within '
+                                      f'{FINAL_DELIVERY_S} s: {", ".join(sorted(unacked))}')
         self.status_pub.publish(String(data='complete'))
         wall = time.monotonic() - self._wall_start
         self.get_logger().info(

@@ -74,16 +74,19 @@ def absolute_topic(topic: str) -> str:
     return topic if topic.startswith('/') else '/' + topic
 
 
-def adapted_qos(offered: Sequence[QoSProfile], depth: int) -> QoSProfile:
+def adapted_qos(offered: Sequence[QoSProfile], depth: int,
+                keep_all: bool = False) -> QoSProfile:
     """The subscription QoS that matches every offered publisher profile (rosbag2's rule).
 
     Reliable only if all publishers are reliable (a reliable reader does not match a best-effort
-    writer); transient-local only if all are (to receive their latched samples).
+    writer); transient-local only if all are (to receive their latched samples). ``keep_all``:
+    the reader keeps every sample it has received until it is taken (``depth`` is then unused).
     """
     reliable = bool(offered) and all(p.reliability == ReliabilityPolicy.RELIABLE for p in offered)
     latched = bool(offered) and all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL
                                     for p in offered)
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+    return QoSProfile(history=HistoryPolicy.KEEP_ALL if keep_all else HistoryPolicy.KEEP_LAST,
+                      depth=depth,
                       reliability=(ReliabilityPolicy.RELIABLE if reliable
                                    else ReliabilityPolicy.BEST_EFFORT),
                       durability=(DurabilityPolicy.TRANSIENT_LOCAL if latched

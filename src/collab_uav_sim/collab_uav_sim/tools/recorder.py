@@ -16,6 +16,10 @@ In-process::
     ...
     recorder.close()                               # metadata.yaml written; bag readable
 
+Loses no reliable message: subscriptions keep every sample they receive until it is written
+(images excepted, which keep ``qos_depth``), and on SIGINT/SIGTERM the process first writes what
+it has already received (until 0.3 s pass without a message, at most 3 s), then closes the bag.
+
 As a process (SIGINT/SIGTERM close the bag cleanly)::
 
     python -m collab_uav_sim.tools.recorder --out runs/bag1 [--topics T ...] [--exclude REGEX]
@@ -29,6 +33,7 @@ import os
 import re
 import sys
 import threading
+import time
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from typing import Any
@@ -164,7 +169,8 @@ class BagRecorder:
             storage: ``'mcap'`` or ``'sqlite3'``.
             version: rosbag2 metadata version, 8 or 9 (Jazzy writes 9).
             discovery_period_s: how often the graph is searched for new topics [s].
-            qos_depth: history depth of each subscription (messages queued while writing).
+            qos_depth: history depth of the image subscriptions (frames queued while
+                writing); every other subscription keeps all it receives until written.
 
         Raises:
             RecorderError: the bag cannot be created or an argument is invalid.
@@ -260,8 +266,14 @@ class BagRecorder:
                 topic, msgtype, msgdef=msgdef, rihs01=rihs01,
                 offered_qos_profiles=[to_bag_qos(p) for p in offered])
             self._counts[topic] = 0
+        # Every sample received is kept until it is written: the callbacks can lag a lockstep
+        # graph by seconds, and a reader history of 100 (KEEP_LAST) then dropped the oldest
+        # samples (a suite run's bag lost 22 periods of /sim poses). Images keep qos_depth: a
+        # backlog of 0.7 MB frames would grow without bound.
+        keep_all = msgtype != 'sensor_msgs/msg/Image'
         self._subscriptions[topic] = self.node.create_subscription(
-            cls, topic, self._callback(topic), adapted_qos(offered, self._qos_depth), raw=True)
+            cls, topic, self._callback(topic),
+            adapted_qos(offered, self._qos_depth, keep_all=keep_all), raw=True)
         self.node.get_logger().info(f'recording {topic} [{msgtype}]')
 
     def _callback(self, topic: str) -> Callable[[bytes], None]:
@@ -352,6 +364,27 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: On stop, go on writing what the subscriptions still hold until none has come for DRAIN_QUIET_S,
+#: at most DRAIN_LIMIT_S [s] (a live graph never goes quiet; a stopped one does at once).
+DRAIN_QUIET_S = 0.3
+DRAIN_LIMIT_S = 3.0
+
+
+def drain(session: RosSession, recorder: BagRecorder) -> int:
+    """Write the messages already received when the stop came (the subscriptions keep every
+    sample until it is written, and a recorder starved of CPU can be seconds behind the graph).
+    Returns how many were written while draining."""
+    start = last_change = time.monotonic()
+    first = last = sum(recorder.counts.values())
+    while (time.monotonic() - last_change < DRAIN_QUIET_S
+           and time.monotonic() - start < DRAIN_LIMIT_S):
+        session.spin_once(0.05)
+        total = sum(recorder.counts.values())
+        if total != last:
+            last, last_change = total, time.monotonic()
+    return last - first
+
+
 def run(argv: Sequence[str] | None = None) -> int:
     """``collab-uav record``: record until SIGINT/SIGTERM (or --duration); 0 on a clean close."""
     parser = _parser()
@@ -376,6 +409,7 @@ def run(argv: Sequence[str] | None = None) -> int:
         try:
             # Returns on SIGINT/SIGTERM (RosSession.stop) or after --duration.
             session.spin_until(lambda: False, args.duration, step_s=0.1)
+            drain(session, recorder)
         finally:
             counts = recorder.close()
             print(f'recorded {sum(counts.values())} messages on {len(counts)} topics into {out}',
