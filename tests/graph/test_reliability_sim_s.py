@@ -86,6 +86,9 @@ def _common_truth(bag):
     return t, pf[i_f], pr[i_r]
 
 
+WATCHER_NODE = 'reliability_s_watcher'
+
+
 class SteadyWatcher:
     """A test subscriber spinning in its own thread, for wall-clock criteria.
 
@@ -110,7 +113,7 @@ class SteadyWatcher:
         self._rclpy = rclpy
         self.context = Context()
         rclpy.init(context=self.context, domain_id=domain_id)
-        self.node = rclpy.create_node('reliability_s_watcher', context=self.context)
+        self.node = rclpy.create_node(WATCHER_NODE, context=self.context)
         self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.lock = threading.Lock()
@@ -200,6 +203,11 @@ def _watched_flight(scenario: str, out: Path, duration_s: float, until,
     watcher = SteadyWatcher(domain)
     try:
         specs = mission_specs(scenario, out, duration_s, supervisor_overrides=overrides)
+        # the flight starts once the watcher hears motion capture: a fresh-clone run's watcher
+        # matched after the rear's breach (at 4.7 s of a run at several times real time)
+        for spec in specs:
+            if spec.name == 'simulator':
+                spec.ros_args += ['-p', f'wait_for_nodes:=[{WATCHER_NODE}]']
         bag, codes = fly(specs, out, domain, timeout_s=90.0, until=lambda: until(watcher))
         ended = time.monotonic()
     finally:

@@ -255,3 +255,35 @@ def test_a_recorder_that_falls_behind_loses_no_reliable_message(graph, tmp_path)
     recorder.close()
     xs = [m.pose.position.x for _, m in read_bag(bag)['/sim/front/pose']]
     assert xs == [float(i) for i in range(1000)]
+
+
+class _Session:
+    """What drain() needs of a RosSession: spin_once."""
+
+    def __init__(self, executor):
+        self.executor = executor
+
+    def spin_once(self, timeout_s):
+        self.executor.spin_once(timeout_sec=timeout_s)
+
+
+def test_on_stop_the_recorder_writes_what_it_already_holds_and_a_live_graph_cannot_hold_it(
+        graph, tmp_path):
+    from collab_uav_sim.tools.recorder import DRAIN_LIMIT_S, drain
+    make, executor = graph
+    source = make('source')
+    pub = source.create_publisher(PoseStamped, '/sim/front/pose', QoSProfile(depth=1000))
+    recorder = BagRecorder(make('recorder'), tmp_path / 'bag', discovery_period_s=0.1,
+                           topics=['/sim/front/pose'])
+    assert spin_until(executor, lambda: pub.get_subscription_count() == 1)
+    for i in range(500):  # received, not yet written, when the stop comes
+        pub.publish(pose(i))
+    time.sleep(0.3)
+    assert drain(_Session(executor), recorder) == 500
+    assert recorder.counts['/sim/front/pose'] == 500
+    # a publisher that goes on (a live graph): the drain ends at its limit all the same
+    source.create_timer(0.02, lambda: pub.publish(pose(0)))
+    start = time.monotonic()
+    drain(_Session(executor), recorder)
+    assert time.monotonic() - start < DRAIN_LIMIT_S + 1.0
+    recorder.close()

@@ -179,6 +179,30 @@ def test_period_0_imu_is_re_sent_to_a_subscriber_that_matched_late(ros_context):
         fake.node.destroy_node()
 
 
+def test_the_first_period_waits_for_the_named_observers_of_motion_capture(ros_context):
+    from rclpy.node import Node
+    sim = make(ros_context, duration_s=0.26, wait_for_nodes=['observer'])
+    fake = FakeControllers(ros_context)
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(sim)
+    ex.add_node(fake.node)
+    observer = None
+    try:
+        assert not spin(ex, lambda: sim._started, 1.5)  # controllers ready, observer missing
+        observer = Node('observer', context=ros_context)
+        for name in ('front', 'rear'):
+            observer.create_subscription(PoseStamped, f'/mocap/{name}/pose', lambda m: None, 10)
+        ex.add_node(observer)
+        assert spin(ex, lambda: sim.done, 10.0)
+        assert sim.command_timeouts == {'front': 0, 'rear': 0}
+    finally:
+        ex.shutdown()
+        sim.destroy_node()
+        fake.node.destroy_node()
+        if observer is not None:
+            observer.destroy_node()
+
+
 class FakeCamera:
     """A camera pipeline that returns each frame's header on /rear/camera_frames_done some
     ``delay_s`` of wall time after the frame came (processing), except frames stamped inside

@@ -111,6 +111,10 @@ class SimulatorConfig:
     wait_for_recorder: str = param('', 'lockstep: before the first period, wait until the node '
                                    'of this name (a bag recorder) subscribes to the topics of '
                                    'the run, so the bag holds them from t = 0', read_only=True)
+    wait_for_nodes: list[str] = param(
+        [], 'lockstep: before the first period, also wait until each of these nodes subscribes '
+        "to every vehicle's motion capture (an observer that must see the flight from t = 0, "
+        "e.g. a test's wall-clock watcher)", read_only=True)
 
 
 #: At the end of a run, wait at most this long (wall) for the readers to acknowledge [s].
@@ -357,6 +361,12 @@ class SimulatorNode(Node):
                 return False
         if self.camera_sync and self.count_publishers(self.config.camera_ack_topic) == 0:
             return False
+        for observer in self.config.wait_for_nodes:
+            for name in self.names:
+                nodes = {i.node_name for i in
+                         self.get_subscriptions_info_by_topic(f'/mocap/{name}/pose')}
+                if observer not in nodes:
+                    return False
         recorder = self.config.wait_for_recorder
         if recorder:
             topics = ['/clock', '/sim/relative_pose', '/front/reference', '/sim/scenario',
