@@ -55,12 +55,41 @@ def security_error(environ: dict[str, str] | None = None) -> str | None:
 SPIN_POLL_S = 0.1
 
 
-def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
+def run_node(factory: Callable[[], Node], args: list[str] | None = None, *,
+             end_process: bool = True) -> int:
     """Create the node with ``factory`` and spin it until Ctrl-C or shutdown.
 
-    Returns the process exit status: 0 on a clean stop, 2 on a configuration error (the message,
-    naming the file and key, goes to stderr), and unexpected exceptions propagate (non-zero status).
+    The exit status: 0 on a clean stop, 2 on a configuration error (the message, naming the file
+    and key, goes to stderr); unexpected exceptions propagate (non-zero status). With
+    ``end_process`` (what every node's ``main`` uses), the process then ends at once with that
+    status, its output flushed, instead of returning: see :func:`end_process_now`.
     """
+    status = _run_node(factory, args)
+    if end_process:
+        end_process_now(status)
+    return status
+
+
+def end_process_now(status: int) -> None:
+    """Flush stdout/stderr and end the process with ``status`` (``os._exit``).
+
+    Why: everything the node owned is destroyed and rclpy is shut down by now; what remains is
+    interpreter finalisation and the C++ static destructors of Fast DDS's process-wide singletons,
+    where exit hangs are known (eProsima/Fast-DDS#1921, #6193). A controller here hung after its
+    stop three times in fresh-clone suite runs, ignoring SIGINT and SIGTERM until SIGKILL; the
+    last time SIGUSR1 gave no stack dump, so it was past faulthandler, i.e. in that finalisation.
+    Nothing of ours runs at exit (no atexit handler; the bridge's video worker is stopped with
+    the node), so skipping it loses nothing.
+    """
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(status)
+
+
+def _run_node(factory: Callable[[], Node], args: list[str] | None) -> int:
     refused = security_error()
     if refused:
         print(f'[FATAL] {refused}', file=sys.stderr, flush=True)
