@@ -259,7 +259,7 @@ class SimulatorNode(Node):
             return
         if not self._accepting:
             return
-        stamp_ns = msg.header.stamp.sec * NS_PER_S + msg.header.stamp.nanosec
+        stamp_ns = conversions.stamp_to_ns(msg.header.stamp)
         now_ns = to_ns(self.sim.time)
         if name in self.absent and now_ns - 2 * to_ns(self.ts) <= stamp_ns <= now_ns:
             # Back: the lockstep ran on without it, so its answer to a recent period comes a
@@ -278,7 +278,7 @@ class SimulatorNode(Node):
             self._maybe_advance()
 
     def _on_frame_done(self, header: Header) -> None:
-        stamp_ns = header.stamp.sec * NS_PER_S + header.stamp.nanosec
+        stamp_ns = conversions.stamp_to_ns(header.stamp)
         self._frame_done_ns = max(self._frame_done_ns, stamp_ns)
         if self.camera_absent and stamp_ns >= self._camera_unanswered_ns:
             # it answers a frame from its silence on: wait for it again (it may be behind)
@@ -626,8 +626,7 @@ class SimulatorNode(Node):
                 self._initial_frame = (image, info)
             self.info_pub.publish(info)
             self.image_pub.publish(image)
-            self._frame_published_ns = (image.header.stamp.sec * NS_PER_S
-                                        + image.header.stamp.nanosec)
+            self._frame_published_ns = conversions.stamp_to_ns(image.header.stamp)
 
     # ------------------------------------------------------------------------------ diagnostics
     def _publish_diagnostics(self) -> None:

@@ -18,6 +18,11 @@ def stamp_to_seconds(stamp: TimeMsg) -> float:
     return float(stamp.sec) + 1e-9 * float(stamp.nanosec)
 
 
+def stamp_to_ns(stamp: TimeMsg) -> int:
+    """A header stamp as integer nanoseconds (exact: for comparing stamps by equality)."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
 def seconds_to_stamp(t_s: float) -> TimeMsg:
     """Float seconds as a header stamp (rounded to the nanosecond)."""
     total_ns = int(round(t_s * 1e9))
