@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from collab_uav_sim.bag_reader import pose_series, read_bag
+from collab_uav_sim.bag_reader import diagnostic_statuses, pose_series, read_bag
 
 from fault_flights import D_MIN_M, faults_flight, separation_violations
 
@@ -25,15 +25,6 @@ LOAD_TARGET_XY_M = (1.0, 0.0)  # front final reference minus its 1.25 m attachme
 def flight():
     bag, codes = faults_flight()
     return read_bag(bag), codes
-
-
-def statuses(bag, name_prefix: str):
-    """(stamp [s], status) of every /diagnostics status whose name starts with ``name_prefix``."""
-    out = []
-    for _, msg in bag['/diagnostics']:
-        stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-        out += [(stamp, s) for s in msg.status if s.name.startswith(name_prefix)]
-    return out
 
 
 def test_every_process_ran_to_the_end_and_exited_cleanly(flight):
@@ -82,8 +73,8 @@ def test_injected_faults_are_reported_in_diagnostics_at_their_sim_times(flight):
     windows = {'camera_dropout': (4.0, 7.0), 'command_loss(rear)': (14.0, 14.5),
                'navdata_loss(front)': (15.0, 15.3), 'flow_bias_step(front)': (12.5, 99.0)}
     seen = {k: [] for k in windows}
-    for stamp, status in statuses(bag, 'simulator'):
-        active = {kv.key: kv.value for kv in status.values}.get('active_faults', '')
+    for stamp, _, values in diagnostic_statuses(bag, 'simulator'):
+        active = values.get('active_faults', '')
         for kind in windows:
             if kind in active:
                 seen[kind].append(stamp)

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from collab_uav_sim.bag_reader import pose_series, read_bag
+from collab_uav_sim.bag_reader import diagnostic_statuses, pose_series, read_bag
 from collab_uav_sim.bringup import Graph
 from collab_uav_sim.scenario import load_scenario
 from collab_uav_sim.tools.estimation_specs import estimation_specs
@@ -82,11 +82,6 @@ def test_relative_estimate_tracks_the_truth_and_camera_fixes_flow(vision_x_bag):
     te, est, _ = pose_series(vision_x_bag, '/rear/relative_pose', stamp='header')
     tt, _, _ = pose_series(vision_x_bag, '/rear/target_pose', stamp='header')
     assert len(tt) > 0.9 * DURATION_S * 30, 'camera fixes missing'
-    # camera-synchronous lockstep: a period waits for the camera pipeline's answer to the frames
-    # before it, so each fix is out within a period or two of sim time of its exposure (without
-    # the wait, a loaded machine let the lockstep outrun the camera node by 3 s)
-    tl, _, _ = pose_series(vision_x_bag, '/rear/target_pose', stamp='log')
-    assert np.max(np.asarray(tl) - np.asarray(tt)) < 3 * 0.065, np.max(np.asarray(tl) - tt)
     assert len(vision_x_bag['/rear/camera_frames_done']) >= len(tt)
     # one estimate per period, stamped with the period's time (repeats carry the same stamp)
     stamps = np.unique(te)
@@ -97,6 +92,27 @@ def test_relative_estimate_tracks_the_truth_and_camera_fixes_flow(vision_x_bag):
     err = np.array([a[:2] - b[:2] for a, b in pairs])
     rms = np.sqrt(np.mean(err ** 2, axis=0))
     assert np.all(rms < 0.05), rms
+
+
+def test_the_lockstep_waits_for_the_camera_so_the_observer_never_coasts(vision_x_bag):
+    """Camera-synchronous lockstep: no period ran ahead of the camera pipeline's answer.
+
+    Without the wait a loaded machine let the lockstep outrun the camera node by 3 s of sim time,
+    and the observer coasted through the front UAV's step. Both measures below are taken inside
+    the nodes: the bag's receive times are not, since a recorder that lags (it keeps every
+    sample) stamps them late.
+    """
+    simulator = [values for _, _, values in diagnostic_statuses(vision_x_bag, 'simulator')]
+    assert simulator, 'no simulator diagnostics in the bag'
+    assert all(v.get('camera_lockstep') == 'waiting for frames' for v in simulator), simulator[-1]
+    assert all(v['camera_ack_timeouts'] == '0' for v in simulator), simulator[-1]
+    # the relative estimator's own age of its last fix, at its diagnostics (1 s of steady time,
+    # and at every DEGRADED change): within about a period, as the fixes of the frames before
+    # each period are in before it
+    ages = [float(v['time_since_fix_s']) for t, _, v in
+            diagnostic_statuses(vision_x_bag, '/rear/relative_estimator') if t > 1.0]
+    assert len(ages) >= 5, ages
+    assert max(ages) < 3 * 0.065, ages
 
 
 def test_front_odometry_drifts_but_stays_near_the_truth(vision_x_bag):

@@ -23,8 +23,8 @@ from typing import Any, Literal, Union
 import numpy as np
 
 __all__ = ['BagError', 'BagInfo', 'BagNotFoundError', 'BagTopicError', 'BagTopicInfo',
-           'RawMessage', 'bag_info', 'field_series', 'iter_raw', 'pose_series', 'read_bag',
-           'resolve_bag_path', 'twist_series']
+           'RawMessage', 'bag_info', 'diagnostic_statuses', 'field_series', 'iter_raw',
+           'pose_series', 'read_bag', 'resolve_bag_path', 'twist_series']
 
 StampSource = Literal['log', 'header']
 BagData = Mapping[str, Sequence[tuple[float, Any]]]
@@ -378,3 +378,24 @@ def field_series(bag: BagLike, topic: str, field_path: str, *, stamp: StampSourc
     except (TypeError, ValueError):
         raise BagTopicError(f'{topic}: field {field_path!r} is not numeric') from None
     return _times(messages, stamp, topic), array
+
+
+def diagnostic_statuses(bag: BagLike, name_prefix: str = '', *, topic: str = '/diagnostics'
+                        ) -> list[tuple[float, Any, dict[str, str]]]:
+    """Every DiagnosticStatus whose name starts with ``name_prefix``, in bag order.
+
+    The simulator's status is named ``simulator``; the other nodes name theirs
+    ``<fully qualified node name>: <what>`` (``/rear/relative_estimator: relative estimate``).
+
+    Returns:
+        (header stamp [s], status, its key/value pairs as a dict) per status.
+
+    Raises:
+        BagTopicError: the bag has no ``topic``.
+    """
+    out = []
+    for _, msg in _topic_messages(bag, topic):
+        stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        out += [(stamp, s, {kv.key: kv.value for kv in s.values})
+                for s in msg.status if s.name.startswith(name_prefix)]
+    return out
