@@ -24,7 +24,7 @@ import threading
 import time
 from dataclasses import dataclass
 
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import PoseStamped, TwistStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
@@ -80,9 +80,10 @@ class EmulatorConfig:
     clock: str = param('wall', 'stamps: wall (ROS time, no /clock: a real-time graph as with real '
                        'drones) or sim (sim time, and /clock is published: a mission graph on '
                        'use_sim_time)', choices=('wall', 'sim'), read_only=True)
-    wait_for_controllers: list[str] = param([], 'vehicles whose cmd_vel must have a publisher '
-                                            'before the drones answer navdata triggers and the '
-                                            'simulation starts', read_only=True)
+    wait_for_controllers: list[str] = param([], 'vehicles whose controller must have sent a '
+                                            'cmd_vel (hover counts) before the drones answer '
+                                            'navdata triggers and the simulation starts',
+                                            read_only=True)
     startup_timeout_s: float = param(60.0, 'start anyway after this wall time', unit='s',
                                      low=0.1, high=600.0, read_only=True)
     duration_s: float = param(0.0, 'stop the simulation after this time (0: never)', unit='s',
@@ -185,12 +186,22 @@ class EmulatorNode(Node):
         self._created = time.monotonic()
         self._ready = threading.Event()
         self._controllers_seen = not c.wait_for_controllers
+        # A publisher in the graph is not a controller that commands: a controller node creates
+        # its cmd_vel publisher first and then designs its gains, which took 2 s on a loaded
+        # machine. The simulation started in between and the bridge's 2 s land watchdog landed
+        # the rear drone. So wait for a first message (the hover of a controller without its
+        # inputs counts: the bridges only need fresh commands).
+        self._commanded: set[str] = set()
+        self._command_subs = [
+            self.create_subscription(TwistStamped, f'/{v}/cmd_vel',
+                                     lambda _msg, v=v: self._commanded.add(v), qos.COMMAND)
+            for v in c.wait_for_controllers]
         wire.answer_triggers = self._controllers_seen
         self.runner = EmulatorRunner(self.sim, drones, wire, on_step=self._on_step,
                                      on_sample=self._on_sample, camera=camera,
                                      start_condition=self._ready.is_set, on_idle=self._on_idle)
         self._third_party = c.third_party_schedule()
-        self._sent_refs: list[tuple[PoseStamped, object]] = []
+        self._sent_refs: list[tuple[float, PoseStamped, object]] = []  # (t_s, msg, publisher)
         self._published_refs = 0
         self._published_rel_refs = 0
         self._done = False
@@ -213,11 +224,12 @@ class EmulatorNode(Node):
         c = self.config
         late = time.monotonic() - self._created > c.startup_timeout_s
         if not self._controllers_seen:
-            present = all(self.count_publishers(f'/{v}/cmd_vel') > 0
-                          for v in c.wait_for_controllers)
-            if present or late:
+            if self._commanded >= set(c.wait_for_controllers) or late:
                 self._controllers_seen = True
                 self.runner.wire.answer_triggers = True
+                for sub in self._command_subs:
+                    self.destroy_subscription(sub)
+                self._command_subs = []
             return
         with self.runner.lock:
             configured = all(d.navdata_demo is not None and not d.command_ack
@@ -309,7 +321,7 @@ class EmulatorNode(Node):
             ref = refs[self._published_refs]
             msg = sm.pose_msg(self.stamp_s(ref.t_s), 'map', ref.position_m,
                               quaternion_from_rpy(0, 0, ref.yaw_rad))
-            self._sent_refs.append((msg, self.reference_pub))
+            self._sent_refs.append((ref.t_s, msg, self.reference_pub))
             self.reference_pub.publish(msg)
             self._published_refs += 1
         rel = self.scenario.relative_references
@@ -318,7 +330,7 @@ class EmulatorNode(Node):
             ref = rel[self._published_rel_refs]
             msg = sm.pose_msg(self.stamp_s(ref.t_s), 'rear/base_link', ref.position_m,
                               (0.0, 0.0, 0.0, 1.0))
-            self._sent_refs.append((msg, self.relative_reference_pub))
+            self._sent_refs.append((ref.t_s, msg, self.relative_reference_pub))
             self.relative_reference_pub.publish(msg)
             self._published_rel_refs += 1
 
@@ -341,9 +353,23 @@ class EmulatorNode(Node):
         self.diag_pub.publish(conversions.diagnostic_array(
             self.get_clock().now().to_msg(),
             [('ardrone_emulator', conversions.OK, 'running', values)]))
-        # late joiners (controllers started after the emulator) get the references again
-        for msg, pub in self._sent_refs[-4:]:
+        for msg, pub in self.references_to_resend(self.runner.sim_now()):
             pub.publish(msg)
+
+    def references_to_resend(self, sim_now: float) -> list[tuple[PoseStamped, object]]:
+        """What late joiners (controllers started after the emulator) get again: per topic, the
+        reference in force at ``sim_now`` and the ones pending after it, in time order.
+
+        Never an older one: the scenario's first reference is stamped 0 ("at once"), so sent
+        again after the step it would put the front reference back for a period.
+        """
+        out = []
+        for pub in (self.reference_pub, self.relative_reference_pub):
+            sent = [(t, msg) for t, msg, p in self._sent_refs if p is pub]
+            in_force = [i for i, (t, _) in enumerate(sent) if t <= sim_now + 1e-9]
+            first = in_force[-1] if in_force else 0
+            out += [(msg, pub) for _, msg in sent[first:]]
+        return out
 
     def destroy_node(self):
         runner = getattr(self, 'runner', None)

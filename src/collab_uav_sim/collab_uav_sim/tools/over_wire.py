@@ -7,8 +7,8 @@ addresses) and two ``ardrone_bridge`` processes speaking the real protocol to it
 ``/clock`` (real-time pace) and stamps truth, motion capture and references with sim time; the
 bridges stamp their messages from the same ``/clock``; every watchdog is on the steady clock.
 
-Start-up: the emulated drones answer navdata triggers only once both controllers' ``cmd_vel``
-publishers are in the graph, and the simulation starts when both bridges finished their
+Start-up: the emulated drones answer navdata triggers only once both controllers have sent a
+first ``cmd_vel`` (hover counts), and the simulation starts when both bridges finished their
 handshake; until then the emulator re-publishes the initial motion capture, so the controllers
 command before the bridges' 2 s land watchdog could fire.
 """
