@@ -53,6 +53,9 @@ def security_error(environ: dict[str, str] | None = None) -> str | None:
 
 #: How often the spin loop of :func:`run_node` looks for a stop request [s].
 SPIN_POLL_S = 0.1
+#: The longest the teardown (node destroyed, rclpy shut down) may take before the process ends
+#: anyway [s]: well inside the 5 s a graph gives SIGINT before SIGTERM and SIGKILL.
+TEARDOWN_LIMIT_S = 3.0
 
 
 def run_node(factory: Callable[[], Node], args: list[str] | None = None, *,
@@ -121,16 +124,19 @@ def _run_node(factory: Callable[[], Node], args: list[str] | None) -> int:
             return 3
         raise
     node = None
+    ending = 0  # the status if the teardown overruns
     try:
         try:
             node = factory()
         except ConfigError as err:
             print(f'[FATAL] configuration error: {err}', file=sys.stderr, flush=True)
+            ending = 2
             return 2
         except RuntimeError as err:  # e.g. security enabled but unavailable: fail closed, clearly
             if os.environ.get('ROS_SECURITY_ENABLE', '').lower() == 'true':
                 print(f'[FATAL] DDS security is enabled (Enforce) but the node cannot be '
                       f'created securely: {err}', file=sys.stderr, flush=True)
+                ending = 3
                 return 3
             raise
         warning = discovery_warning()
@@ -148,9 +154,47 @@ def _run_node(factory: Callable[[], Node], args: list[str] | None) -> int:
         # RCLError "the given context is not valid", a pybind11 conversion error), that is a
         # stop, not a crash; while the context is still valid it is a real error.
         if rclpy.ok():
+            ending = 1
             raise
     finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+        with TeardownDeadline(TEARDOWN_LIMIT_S, ending):
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
     return 0
+
+
+class TeardownDeadline:
+    """Bounds a teardown that may hang in the middleware: past ``limit_s`` it writes every
+    thread's stack and a warning to stderr and ends the process with ``status``.
+
+    Why: a safety supervisor hung in ``Node.destroy_node`` (rcl's node fini, i.e. Fast DDS's
+    participant deletion) through SIGINT and SIGTERM until SIGKILL, in a full suite on a loaded
+    machine. Our own work is over at that point (the spin loop has stopped, nothing is pending),
+    so ending the process loses nothing; the peers see the participant go by its lease.
+    """
+
+    def __init__(self, limit_s: float, status: int,
+                 end: Callable[[int], None] | None = None) -> None:
+        self.limit_s, self.status = limit_s, status
+        self._end = end or end_process_now
+        self._timer: threading.Timer | None = None
+        self.overran = False
+
+    def _overrun(self) -> None:
+        self.overran = True
+        print(f'[WARN] teardown did not finish within {self.limit_s} s (node destruction or '
+              f'rclpy shutdown hangs in the middleware); ending the process with status '
+              f'{self.status}. Where each thread was:', file=sys.stderr, flush=True)
+        faulthandler.dump_traceback(all_threads=True)
+        self._end(self.status)
+
+    def __enter__(self) -> TeardownDeadline:
+        self._timer = threading.Timer(self.limit_s, self._overrun)
+        self._timer.daemon = True
+        self._timer.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._timer is not None:
+            self._timer.cancel()
