@@ -65,3 +65,27 @@ def test_a_node_whose_destruction_hangs_still_exits_0_after_sigint(domain_id):
     assert code == 0, err
     assert 'teardown did not finish within 3.0 s' in err and 'destroy_node' in err, err
     assert took < 15, took  # not the 60 s of the hang (loose: this is no timing test)
+
+
+NODE_WITH_GIL_HOLDING_DESTROY = NODE_WITH_HANGING_DESTROY.replace(
+    'time.sleep(60)  # what rcl\'s node fini did in Fast DDS\'s participant deletion',
+    # a C call that blocks for minutes without releasing the GIL (regex backtracking), as a
+    # binding that does not release it would: the Python timer thread cannot run
+    "import re; re.match(r'(a|aa)+$', 'a' * 200 + 'b')")
+
+
+def test_a_destruction_that_holds_the_gil_is_ended_by_the_c_backstop_with_status_1(domain_id):
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    assert 're.match' in NODE_WITH_GIL_HOLDING_DESTROY
+    proc = subprocess.Popen([sys.executable, '-c', NODE_WITH_GIL_HOLDING_DESTROY], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout.readline().strip() == 'spinning'
+        proc.send_signal(signal.SIGINT)
+        code = proc.wait(timeout=20)
+    finally:
+        proc.kill()
+    err = proc.stderr.read()
+    assert code == 1, err  # faulthandler's exit status: the teardown was not clean
+    assert 'Timeout' in err and 'destroy_node' in err, err
+    assert 'teardown did not finish' not in err, 'the Python timer ran: the GIL was free'

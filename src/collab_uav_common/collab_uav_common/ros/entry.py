@@ -165,8 +165,14 @@ def _run_node(factory: Callable[[], Node], args: list[str] | None) -> int:
 
 
 class TeardownDeadline:
-    """Bounds a teardown that may hang in the middleware: past ``limit_s`` it writes every
-    thread's stack and a warning to stderr and ends the process with ``status``.
+    """Bounds a teardown that may hang in the middleware.
+
+    Past ``limit_s`` a Python timer thread writes a warning and every thread's stack to stderr
+    and ends the process with ``status``. That thread needs the GIL, and a C++ call that blocks
+    without releasing it (rclpy's bindings of rcl calls do not all release it) would keep it
+    from running; so faulthandler's own C watchdog thread, which needs no GIL, backs it up
+    ``backstop_s`` later: it dumps the stacks and ends the process with status 1, faulthandler's
+    fixed status (the teardown then really was not clean).
 
     Why: a safety supervisor hung in ``Node.destroy_node`` (rcl's node fini, i.e. Fast DDS's
     participant deletion) through SIGINT and SIGTERM until SIGKILL, in a full suite on a loaded
@@ -175,14 +181,15 @@ class TeardownDeadline:
     """
 
     def __init__(self, limit_s: float, status: int,
-                 end: Callable[[int], None] | None = None) -> None:
-        self.limit_s, self.status = limit_s, status
+                 end: Callable[[int], None] | None = None, backstop_s: float = 1.0) -> None:
+        self.limit_s, self.status, self.backstop_s = limit_s, status, backstop_s
         self._end = end or end_process_now
         self._timer: threading.Timer | None = None
         self.overran = False
 
     def _overrun(self) -> None:
         self.overran = True
+        faulthandler.cancel_dump_traceback_later()  # this thread runs: no need of the backstop
         print(f'[WARN] teardown did not finish within {self.limit_s} s (node destruction or '
               f'rclpy shutdown hangs in the middleware); ending the process with status '
               f'{self.status}. Where each thread was:', file=sys.stderr, flush=True)
@@ -193,8 +200,10 @@ class TeardownDeadline:
         self._timer = threading.Timer(self.limit_s, self._overrun)
         self._timer.daemon = True
         self._timer.start()
+        faulthandler.dump_traceback_later(self.limit_s + self.backstop_s, exit=True)
         return self
 
     def __exit__(self, *exc: object) -> None:
+        faulthandler.cancel_dump_traceback_later()
         if self._timer is not None:
             self._timer.cancel()
