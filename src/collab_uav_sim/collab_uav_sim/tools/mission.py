@@ -144,7 +144,13 @@ class Progress:
         self.started_wall: float | None = None
         self.complete = False
         self.last_progress_wall = time.monotonic()
-        rclpy.init(args=[])
+        from rclpy.signals import SignalHandlerOptions
+
+        # Ctrl-C must reach the runner as KeyboardInterrupt (status 130, the graph stopped, the
+        # bag closed). rclpy's own SIGINT handler would also shut the context down from the
+        # signal, and an executor inside take_message then failed with a pybind11 "Unable to
+        # convert call argument" RuntimeError instead (seen once in test_ctrl_c_...).
+        rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
         self.node = rclpy.create_node('mission_progress')
         self.node.create_subscription(Clock, '/clock', self._on_clock, qos.CLOCK)
         self.node.create_subscription(String, '/sim/status', self._on_status, qos.LATCHED)
