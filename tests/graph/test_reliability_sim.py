@@ -214,6 +214,11 @@ class Watcher:
         self.executor = rclpy.executors.SingleThreadedExecutor(context=context)
         self.executor.add_node(self.node)
         self.cmd: list[tuple[float, np.ndarray]] = []
+        # (source timestamp [s, system clock], value): when the controller published each
+        # command, free of this subscriber's own delays (a starved test process processes a
+        # backlog late); the same for /clock below
+        self.cmd_sources: list[tuple[float, np.ndarray]] = []
+        self.clock_sources: list[float] = []
         self.actions: list[tuple[float, str]] = []
         self.sim_time = 0.0
         self.last_clock = 0.0
@@ -248,13 +253,15 @@ class Watcher:
                     self.degraded_sources.append((stamp, info['source_timestamp'] * 1e-9))
 
 
-    def _on_cmd(self, m) -> None:
+    def _on_cmd(self, m, info) -> None:
         v = np.array([m.twist.linear.x, m.twist.linear.y, m.twist.linear.z, m.twist.angular.z])
         self.cmd.append((time.monotonic(), v))
+        self.cmd_sources.append((info['source_timestamp'] * 1e-9, v))
 
-    def _on_clock(self, m) -> None:
+    def _on_clock(self, m, info) -> None:
         self.sim_time = m.clock.sec + 1e-9 * m.clock.nanosec
         self.last_clock = time.monotonic()
+        self.clock_sources.append(info['source_timestamp'] * 1e-9)
 
     def spin(self, seconds: float) -> None:
         end = time.monotonic() + seconds
@@ -317,7 +324,7 @@ def clock_stall(tmp_path_factory):
         if state['stopped_at'] is None and watcher.sim_time >= 2.0:
             os.kill(sim.pid, signal.SIGSTOP)  # /clock stops; every process stays alive
             state['stopped_at'] = time.monotonic()
-            state['last_clock'] = watcher.last_clock
+            state['stopped_at_system'] = time.time()
         elif (state['stopped_at'] is not None and not state['resumed']
               and time.monotonic() - state['stopped_at'] > 1.5):
             os.kill(sim.pid, signal.SIGCONT)
@@ -340,7 +347,14 @@ def clock_stall(tmp_path_factory):
     # commands received before the stall (any: on a loaded machine the test's own watcher may
     # receive nothing in a short window before it)
     state['before'] = [v for t, v in watcher.cmd if t < t0]
-    state['hover'] = [t for t, v in watcher.cmd if t > t0 and not np.any(v)]
+    # Timing from the publishers' source timestamps: the simulator's last /clock before the
+    # stop, and the rear controller's first hover after it. (This test process's receipt times
+    # once gave 1.02 s: it was processing a backlog when it stopped the simulator, so its
+    # "last /clock" was 0.6 s old; the controllers' logs showed the hover 0.4 s after their
+    # last state.)
+    state['last_clock'] = max(t for t in watcher.clock_sources if t < state['stopped_at_system'])
+    state['hover'] = [t for t, v in watcher.cmd_sources
+                      if t > state['last_clock'] and not np.any(v)]
     return state
 
 
