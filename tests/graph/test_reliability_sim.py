@@ -199,9 +199,10 @@ def _short_scenario(tmp_path: Path, duration: float) -> str:
 
 
 class Watcher:
-    """A test subscriber: the steady receipt time and value of /rear/cmd_vel, /clock,
-    /safety/action and /safety/status, the relative estimator's DEGRADED reports and the land
-    commands (the supervisor's timers are steady, so its timing is measured on arrival)."""
+    """A test subscriber: the steady receipt time and value of /rear/cmd_vel, /safety/action and
+    /safety/status, the relative estimator's DEGRADED reports and the land commands (the
+    supervisor's timers are steady, so its timing is measured on arrival); the publishers'
+    source timestamps of /rear/cmd_vel, /clock, /safety/action and the DEGRADED reports."""
 
     def __init__(self, context):
         import rclpy
@@ -221,7 +222,6 @@ class Watcher:
         self.clock_sources: list[float] = []
         self.actions: list[tuple[float, str]] = []
         self.sim_time = 0.0
-        self.last_clock = 0.0
         self.node.create_subscription(TwistStamped, '/rear/cmd_vel', self._on_cmd, qos.COMMAND)
         self.node.create_subscription(Clock, '/clock', self._on_clock, qos.CLOCK)
         # (source timestamp [s, system clock], action): the supervisor's own publication times,
@@ -260,7 +260,6 @@ class Watcher:
 
     def _on_clock(self, m, info) -> None:
         self.sim_time = m.clock.sec + 1e-9 * m.clock.nanosec
-        self.last_clock = time.monotonic()
         self.clock_sources.append(info['source_timestamp'] * 1e-9)
 
     def spin(self, seconds: float) -> None:

@@ -247,13 +247,16 @@ def _topic_messages(bag: BagLike, topic: str) -> Sequence[tuple[float, Any]]:
     return bag[topic]
 
 
+def _header_seconds(message: Any) -> float:
+    return message.header.stamp.sec + 1e-9 * message.header.stamp.nanosec
+
+
 def _times(messages: Sequence[tuple[float, Any]], stamp: StampSource, topic: str) -> np.ndarray:
     if stamp == 'log':
         return np.array([t for t, _ in messages], dtype=float)
     if stamp == 'header':
         try:
-            return np.array([m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec
-                             for _, m in messages], dtype=float)
+            return np.array([_header_seconds(m) for _, m in messages], dtype=float)
         except AttributeError:
             raise BagTopicError(f'{topic}: messages have no header.stamp') from None
     raise ValueError(f"stamp must be 'log' or 'header', not {stamp!r}")
@@ -395,7 +398,6 @@ def diagnostic_statuses(bag: BagLike, name_prefix: str = '', *, topic: str = '/d
     """
     out = []
     for _, msg in _topic_messages(bag, topic):
-        stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-        out += [(stamp, s, {kv.key: kv.value for kv in s.values})
+        out += [(_header_seconds(msg), s, {kv.key: kv.value for kv in s.values})
                 for s in msg.status if s.name.startswith(name_prefix)]
     return out
