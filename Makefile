@@ -7,7 +7,7 @@ VENV := .venv
 VPY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 PACKAGES := src/collab_uav_common src/collab_uav_control src/collab_uav_estimation \
-            src/collab_uav_sim src/ardrone_bridge
+            src/collab_uav_sim src/ardrone_bridge src/collab_uav_emulator src/collab_uav_tools
 METADATA := $(foreach p,$(PACKAGES),$(p)/setup.py $(p)/setup.cfg $(p)/package.xml)
 
 # Every ROS 2 process started from here stays on this machine and on a private domain.
@@ -45,7 +45,7 @@ test: $(STAMP)
 	$(VPY) -m pytest
 
 bench: $(STAMP)
-	$(VPY) -m collab_uav_sim.tools.bench
+	$(VPY) -m bench
 
 # Coverage-guided fuzzing of navdata, AT and PaVE parsing (reliability case 4; the nightly job).
 FUZZ_SECONDS ?= 600

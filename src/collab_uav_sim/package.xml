@@ -3,12 +3,11 @@
 <package format="3">
   <name>collab_uav_sim</name>
   <version>0.1.0</version>
-  <description>Multibody simulator of two AR.Drone 2.0 quadrotors carrying a rigid load, its sensors and camera, the AR.Drone protocol emulator and the collab-uav command-line tool.</description>
+  <description>Multibody simulator of AR.Drone 2.0 quadrotors carrying a rigid load: inner loops, sensors, camera renderer, scenarios, fault injection, the lockstep protocol and the simulator node. A leaf: it imports only collab_uav_common.</description>
   <maintainer email="maintainers@collab-uav.invalid">collab_uav maintainers</maintainer>
   <license>Apache-2.0</license>
 
   <exec_depend>collab_uav_common</exec_depend>
-  <exec_depend>collab_uav_control</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
@@ -20,11 +19,6 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-opencv</exec_depend>
-  <exec_depend>python3-rosbags-pip</exec_depend>
-  <exec_depend>python3-matplotlib</exec_depend>
-  <exec_depend>ardrone_bridge</exec_depend>
-  <exec_depend>collab_uav_estimation</exec_depend>
-
   <test_depend>python3-pytest</test_depend>
 
   <export>

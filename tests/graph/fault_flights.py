@@ -7,7 +7,6 @@ of the graph tests (its negative control is in the tests).
 """
 from __future__ import annotations
 
-import argparse
 import functools
 import os
 import signal
@@ -17,12 +16,11 @@ from pathlib import Path
 from typing import Callable
 
 import numpy as np
-
-from collab_uav_sim.bringup import Graph, ProcessSpec
 from collab_uav_sim.scenario import load_scenario
-from collab_uav_sim.tools.estimation_specs import estimation_specs
-from collab_uav_sim.tools.mission import graph_specs
-from collab_uav_sim.tools.safety_specs import safety_specs
+from collab_uav_tools.bringup import Graph, ProcessSpec
+from collab_uav_tools.specs.estimation import estimation_specs
+from collab_uav_tools.specs.mission import MissionOptions, graph_specs
+from collab_uav_tools.specs.safety import safety_specs
 
 D_MIN_M = 1.5          # safe separation of the UAV centres (docs/safety.md)
 LOAD_SLACK_MAX_M = 4.5  # load length 4.0 m + 0.5 m slack
@@ -36,8 +34,7 @@ def mission_specs(scenario_name: str, out: Path, duration_s: float,
     ``supervisor_overrides``: parameters of the safety supervisor to change (safety_specs'
     ``overrides``), e.g. ``{'battery_enabled': False}``."""
     scenario = load_scenario(scenario_name)
-    args = argparse.Namespace(realtime=False, record_images=False)
-    specs = graph_specs(scenario, out, args, duration_s, scenario.seed)
+    specs = graph_specs(scenario, out, MissionOptions(), duration_s, scenario.seed)
     names = {s.name for s in specs}
     specs += [s for s in estimation_specs(scenario) if s.name not in names]
     if supervisor_overrides and 'safety_supervisor' in names:

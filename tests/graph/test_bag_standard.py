@@ -18,7 +18,7 @@ import yaml
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
-from collab_uav_sim.bag_reader import bag_info, read_bag
+from collab_uav_tools.bag_reader import bag_info, read_bag
 
 pytestmark = pytest.mark.graph
 

@@ -1,6 +1,6 @@
 """The AR.Drone bridge against the emulated drone over loopback UDP/TCP (issue 5).
 
-The emulator runs in the test process (pure: :mod:`collab_uav_sim.emulator`) and records every AT
+The emulator runs in the test process (pure: :mod:`collab_uav_emulator.emulator`) and records every AT
 command it receives with a steady-clock timestamp; the bridge is the real ``ardrone_bridge``
 executable on a private DDS domain. Loopback addresses 127.0.0.x only.
 """
@@ -15,13 +15,17 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from ardrone_bridge.at_commands import Pcmd, Ref
-from ardrone_bridge.navdata import NavdataPacket, DroneState, encode_navdata
-from collab_uav_sim.emulator import (EmulatedDrone, EmulatorDroneConfig, EmulatorRunner,
-                                     EmulatorWire)
-from collab_uav_sim.tools.bridge_rig import (bridge_env as env_for, one_uav_sim,
-                                          stop_process as stop, wait_for)
+from ardrone_bridge.navdata import DroneState, NavdataPacket, encode_navdata
+from collab_uav_emulator.emulator import (
+    EmulatedDrone,
+    EmulatorDroneConfig,
+    EmulatorRunner,
+    EmulatorWire,
+)
+from collab_uav_emulator.rig import bridge_env as env_for
+from collab_uav_emulator.rig import one_uav_sim, wait_for
+from collab_uav_emulator.rig import stop_process as stop
 
 pytestmark = pytest.mark.graph
 
@@ -45,13 +49,12 @@ class Collector:
     def __init__(self, context, ns: str = NS):
         self.ns = ns
         import rclpy
+        from collab_uav_common.ros import qos
         from diagnostic_msgs.msg import DiagnosticArray
         from geometry_msgs.msg import TwistStamped
         from rclpy.executors import SingleThreadedExecutor
         from sensor_msgs.msg import BatteryState, CameraInfo, Image, Imu, Range
         from std_msgs.msg import Empty, String
-
-        from collab_uav_common.ros import qos
         self.node = rclpy.create_node('bridge_test', context=context)
         self.msgs: dict[str, list] = {}
         self.lock = threading.Lock()
@@ -350,20 +353,18 @@ def test_non_loopback_drone_address_is_refused_without_opt_in(domain_id, tmp_pat
 def test_mission_over_the_wire_holds_the_relative_reference(domain_id, tmp_path):
     """The whole graph over the wire: the emulator node (both UAVs of one simulation on
     127.0.0.21/22), two bridges, the two controllers; the step_x scenario for 12 s of sim time."""
-    import argparse
-
+    
     import rclpy
+    from collab_uav_sim.scenario import load_scenario
+    from collab_uav_tools.bringup import Graph
+    from collab_uav_tools.specs.mission import MissionOptions
+    from collab_uav_tools.specs.over_wire import over_wire_specs
     from geometry_msgs.msg import PoseStamped
     from rclpy.context import Context
 
-    from collab_uav_sim.bringup import Graph
-    from collab_uav_sim.scenario import load_scenario
-    from collab_uav_sim.tools.over_wire import over_wire_specs
-
     scenario = load_scenario('step_x')
-    args = argparse.Namespace(record_images=False, realtime=False, front_ip='127.0.0.21',
-                              rear_ip='127.0.0.22')
-    specs = [s for s in over_wire_specs(scenario, tmp_path, args, 12.0, 1)
+    options = MissionOptions(over_wire=True, front_ip='127.0.0.21', rear_ip='127.0.0.22')
+    specs = [s for s in over_wire_specs(scenario, tmp_path, options, 12.0, 1)
              if s.name != 'recorder']
     assert [s.name for s in specs] == ['emulator', 'front_bridge', 'rear_bridge',
                                        'front_autopilot', 'rear_controller']

@@ -1,6 +1,6 @@
 """Reliability case #23: a third party makes the drone do what the bridge did not command.
 
-The emulated drone (in this process, :mod:`collab_uav_sim.emulator`) takes a command the bridge
+The emulated drone (in this process, :mod:`collab_uav_emulator.emulator`) takes a command the bridge
 did not send (:meth:`EmulatedDrone.inject_third_party`, a SkyJack-style ``AT*REF=1,...``); the
 real ``ardrone_bridge`` executable must publish ``/diagnostics`` level ERROR, message
 ``SECURITY: ...``, ``security_alarm`` True, within 200 ms of the first navdata packet that shows
@@ -23,9 +23,9 @@ import pytest
 from ardrone_bridge.at_commands import Pcmd
 from ardrone_bridge.link import LinkConfig, LinkCore
 from ardrone_bridge.navdata import ControlState
-from collab_uav_sim.emulator import (EmulatedDrone, EmulatorDroneConfig, EmulatorError,
+from collab_uav_emulator.emulator import (EmulatedDrone, EmulatorDroneConfig, EmulatorError,
                                      EmulatorRunner, EmulatorWire)
-from collab_uav_sim.tools.bridge_rig import (bridge_env as env_for, one_uav_sim,
+from collab_uav_emulator.rig import (bridge_env as env_for, one_uav_sim,
                                           stop_process as stop, wait_for)
 
 pytestmark = pytest.mark.graph
@@ -318,7 +318,7 @@ def test_the_third_party_hook_refuses_unknown_kinds_and_bad_holds():
 
 def test_emulator_node_third_party_schedule_parses_and_refuses_bad_entries():
     from collab_uav_common.errors import ConfigError
-    from collab_uav_sim.emulator_node import EmulatorConfig
+    from collab_uav_emulator.emulator_node import EmulatorConfig
 
     config = EmulatorConfig(drone_ips=['127.0.0.2', '127.0.0.3'],
                             third_party=['rear:takeoff@4.0/1.5', 'front:config@1'])

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from collab_uav_sim.bag_reader import diagnostic_statuses, pose_series, read_bag
+from collab_uav_tools.bag_reader import diagnostic_statuses, pose_series, read_bag
 
 from fault_flights import D_MIN_M, faults_flight, separation_violations
 

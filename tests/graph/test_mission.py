@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from collab_uav_sim.bag_reader import pose_series, read_bag
+from collab_uav_tools.bag_reader import pose_series, read_bag
 
 pytestmark = pytest.mark.graph
 

@@ -13,9 +13,9 @@ import time
 import numpy as np
 import pytest
 
-from collab_uav_sim.bag_reader import read_bag
+from collab_uav_tools.bag_reader import read_bag
 from collab_uav_sim.scenario import load_scenario
-from collab_uav_sim.tools.safety_specs import safety_specs
+from collab_uav_tools.specs.safety import safety_specs
 from fault_flights import D_MIN_M, fly, mission_specs
 from test_reliability_sim import Watcher, common_poses
 

@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 from collab_uav_control.controller_base_node import WATCHDOG_PERIOD_S
-from collab_uav_sim.bag_reader import pose_series, read_bag
+from collab_uav_tools.bag_reader import pose_series, read_bag
 
 from fault_flights import (D_MIN_M, LOAD_SLACK_MAX_M, faults_flight, fly, mission_specs,
                            separation_violations)
@@ -275,7 +275,7 @@ class Watcher:
 # The rear controller's input watchdog (config/rear_controller.yaml, controller_base_node):
 # hover once the state is older than input_timeout_s on the steady clock, checked every
 # WATCHDOG_PERIOD_S by a steady-clock timer. Lockstep missions lengthen it to the simulator's
-# patience (collab_uav_sim.tools.mission); this test flies the flight settings, which are what
+# patience (collab_uav_tools.commands.mission); this test flies the flight settings, which are what
 # case 18 is about (a real-time graph whose /clock stops).
 def _rear_input_timeout_s() -> float:
     import yaml
@@ -290,7 +290,7 @@ WATCHDOG_TICK_S = WATCHDOG_PERIOD_S
 
 def flight_watchdog(ros_args: list[str]) -> list[str]:
     """``ros_args`` without the lockstep overrides of the controllers' watchdog
-    (collab_uav_sim.tools.mission): the params file's flight settings apply again."""
+    (collab_uav_tools.commands.mission): the params file's flight settings apply again."""
     out, i = [], 0
     while i < len(ros_args):
         if ros_args[i] == '-p' and ros_args[i + 1].split(':=')[0] in ('input_timeout_s',
@@ -381,7 +381,7 @@ def rear_killed(tmp_path_factory):
     from rclpy.context import Context
     from conftest import next_domain_id
     from collab_uav_common.config import config_dir
-    from collab_uav_sim.bringup import Graph
+    from collab_uav_tools.bringup import Graph
     out = tmp_path_factory.mktemp('kill')
     domain = next_domain_id()
     context = Context()

@@ -28,9 +28,9 @@ import numpy as np
 import pytest
 import yaml
 
-from collab_uav_sim.bag_reader import pose_series, read_bag
+from collab_uav_tools.bag_reader import pose_series, read_bag
 from collab_uav_sim.scenario import load_scenario
-from collab_uav_sim.tools.safety_specs import GEOFENCE_MAX_M, GEOFENCE_MIN_M
+from collab_uav_tools.specs.safety import GEOFENCE_MAX_M, GEOFENCE_MIN_M
 
 from fault_flights import D_MIN_M, fly, mission_specs, separation_violations
 
@@ -183,7 +183,7 @@ def _source(info) -> float:
     return info['source_timestamp'] * 1e-9
 
 
-# The supervisor runs with collab_uav_sim.tools.safety_specs' simulation settings, which absorb
+# The supervisor runs with collab_uav_tools.specs.safety' simulation settings, which absorb
 # what a loaded 2-core machine does to it (startup_grace_s 30: the controllers' first diagnostics
 # reached it 7.7-8.4 s after its start in one run; future_tolerance_s 1.0: its /clock lagged the
 # motion-capture stamps by up to 0.84 s). None of them is a criterion of cases 21 and 22.

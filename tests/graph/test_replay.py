@@ -17,7 +17,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
-from collab_uav_sim.bag_reader import bag_info, read_bag
+from collab_uav_tools.bag_reader import bag_info, read_bag
 
 pytestmark = pytest.mark.graph
 
@@ -72,7 +72,7 @@ def test_record_then_replay_gives_the_same_messages_with_their_timing(spun, doma
 
     # 1. Record with the recorder process; SIGINT must leave a complete, readable bag.
     recorder = subprocess.Popen(
-        [sys.executable, '-m', 'collab_uav_sim.tools.recorder', '--out', str(bag),
+        [sys.executable, '-m', 'collab_uav_tools.recorder', '--out', str(bag),
          '--topics', TOPIC, '--discovery-period', '0.1'],
         env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
@@ -105,7 +105,7 @@ def test_record_then_replay_gives_the_same_messages_with_their_timing(spun, doma
     spun.create_subscription(Clock, '/clock', lambda m: clocks.append(
         m.clock.sec + 1e-9 * m.clock.nanosec), best_effort)
     replay = subprocess.Popen(
-        [sys.executable, '-m', 'collab_uav_sim.tools.replay', str(bag), '--rate', str(RATE),
+        [sys.executable, '-m', 'collab_uav_tools.commands.replay', str(bag), '--rate', str(RATE),
          '--clock', '50', '--delay', '0', '--wait-for-subscribers'],
         env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
@@ -135,7 +135,7 @@ def test_bad_arguments_or_a_missing_bag_exit_2_with_one_line(tmp_path, capsys):
     from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.typesys import Stores, get_typestore
 
-    from collab_uav_sim.tools.replay import run
+    from collab_uav_tools.commands.replay import run
     bag = tmp_path / 'bag'
     store = get_typestore(Stores.ROS2_JAZZY)
     with Writer(bag, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
@@ -157,7 +157,7 @@ def test_playback_keeps_the_recorded_reliability_and_latching():
     from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability
     from rosbags.interfaces import QosTime
 
-    from collab_uav_sim.tools.replay import playback_qos
+    from collab_uav_tools.commands.replay import playback_qos
 
     def offered(reliability, durability):
         forever = QosTime(9223372036, 854775807)
@@ -190,7 +190,7 @@ def test_loop_replays_again_until_ctrl_c(spun, domain_id, tmp_path):
     received: list[str] = []
     spun.create_subscription(String, '/loop', lambda m: received.append(m.data), 10)
     replay = subprocess.Popen(
-        [sys.executable, '-m', 'collab_uav_sim.tools.replay', str(bag), '--loop', '--rate', '4',
+        [sys.executable, '-m', 'collab_uav_tools.commands.replay', str(bag), '--loop', '--rate', '4',
          '--delay', '0', '--wait-for-subscribers'],
         env=env_for(domain_id), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:

@@ -21,7 +21,7 @@ from collab_uav_common.ros import qos
 
 pytestmark = pytest.mark.graph
 
-TELEOP = [sys.executable, '-m', 'collab_uav_sim.tools.teleop']
+TELEOP = [sys.executable, '-m', 'collab_uav_tools.commands.teleop']
 
 
 def env_for(domain_id: int) -> dict[str, str]:

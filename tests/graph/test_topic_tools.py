@@ -33,7 +33,7 @@ def tool_env(domain_id: int) -> dict[str, str]:
 
 
 def start_tool(domain_id: int, *args: str) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, '-m', 'collab_uav_sim.tools.topic', *args],
+    return subprocess.Popen([sys.executable, '-m', 'collab_uav_tools.commands.topic', *args],
                             env=tool_env(domain_id), stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
 
@@ -152,7 +152,7 @@ def test_list_info_echo_hz_and_unknown_topic(publisher, domain_id):
 
 
 def test_bad_command_lines_exit_2_with_one_line(capsys):
-    from collab_uav_sim.tools.topic import run
+    from collab_uav_tools.commands.topic import run
     assert run([]) == 2
     assert run(['hz']) == 2
     assert run(['echo', '/x', '--timeout', '-1']) == 2
@@ -161,7 +161,7 @@ def test_bad_command_lines_exit_2_with_one_line(capsys):
 
 
 def test_hz_statistics_match_ros2_topic_hz():
-    from collab_uav_sim.tools.topic import format_hz, hz_stats
+    from collab_uav_tools.commands.topic import format_hz, hz_stats
     assert hz_stats([1.0]) is None
     stats = hz_stats([0.0, 0.1, 0.3, 0.4])
     rate, low, high, std, window = stats

@@ -7,19 +7,17 @@ runner does not include them yet).
 """
 from __future__ import annotations
 
-import argparse
 import os
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
-
-from collab_uav_sim.bag_reader import diagnostic_statuses, pose_series, read_bag
-from collab_uav_sim.bringup import Graph
 from collab_uav_sim.scenario import load_scenario
-from collab_uav_sim.tools.estimation_specs import estimation_specs
-from collab_uav_sim.tools.mission import graph_specs
+from collab_uav_tools.bag_reader import diagnostic_statuses, pose_series, read_bag
+from collab_uav_tools.bringup import Graph
+from collab_uav_tools.specs.estimation import estimation_specs
+from collab_uav_tools.specs.mission import MissionOptions, graph_specs
 
 pytestmark = pytest.mark.graph
 
@@ -30,8 +28,7 @@ def fly(scenario_name: str, out: Path, domain_id: int, duration_s: float) -> Pat
     """Run the scenario for ``duration_s`` sim seconds; return the bag folder."""
     from collab_uav_common.config import config_dir
     scenario = load_scenario(scenario_name)
-    args = argparse.Namespace(realtime=False, record_images=False)
-    specs = graph_specs(scenario, out, args, duration_s, scenario.seed)
+    specs = graph_specs(scenario, out, MissionOptions(), duration_s, scenario.seed)
     names = {s.name for s in specs}
     # the mission runner starts the estimators itself once it calls estimation_specs
     specs += [s for s in estimation_specs(scenario) if s.name not in names]

@@ -35,9 +35,9 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
 from collab_uav_common.ros.conversions import seconds_to_stamp
-from collab_uav_sim.bag_reader import bag_info, iter_raw, read_bag
+from collab_uav_tools.bag_reader import bag_info, iter_raw, read_bag
 from collab_uav_sim.scenario import load_scenario
-from collab_uav_sim.tools.common import message_class
+from collab_uav_tools.common import message_class
 
 DATA = Path(__file__).resolve().parents[1] / 'data'
 BAGS = sorted(p.name for p in DATA.iterdir() if (p / 'bag' / 'metadata.yaml').is_file())
@@ -154,7 +154,7 @@ class Replay:
         self.recorder = None
         self.recorder_node = None
         if record_to is not None:
-            from collab_uav_sim.tools.recorder import BagRecorder
+            from collab_uav_tools.recorder import BagRecorder
             self.recorder_node = Node('bag_replay_recorder', context=context,
                                       parameter_overrides=[sim_time])
             self.executor.add_node(self.recorder_node)
@@ -296,7 +296,7 @@ def test_controllers_fed_a_recorded_bag_command_what_they_commanded_then(ros_con
 
 @pytest.mark.parametrize('name', BAGS[:1])
 def test_report_of_the_replay_equals_the_report_at_recording_time(ros_context, name, tmp_path):
-    from collab_uav_sim.report import report_bag
+    from collab_uav_tools.report import report_bag
     bag = DATA / name / 'bag'
     replay = Replay(ros_context, bag, record_to=tmp_path / 'replayed')
     try:

@@ -14,7 +14,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from collab_uav_common.ros import qos
-from collab_uav_sim.emulator_node import EmulatorNode
+from collab_uav_emulator.emulator_node import EmulatorNode
 
 
 def spin_for(executor, seconds, condition=lambda: False):

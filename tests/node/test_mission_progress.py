@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import time
 
-from collab_uav_sim.tools.mission import Progress
+from collab_uav_tools.commands.mission import Progress
 
 
 def spin_until(progress, predicate, timeout_s):

@@ -19,8 +19,8 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image, Imu
 from std_msgs.msg import Float64, String
 
-from collab_uav_sim.bag_reader import read_bag
-from collab_uav_sim.tools.recorder import BagRecorder, RecorderError, _Definitions
+from collab_uav_tools.bag_reader import read_bag
+from collab_uav_tools.recorder import BagRecorder, RecorderError, _Definitions
 
 N = 10
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -269,7 +269,7 @@ class _Session:
 
 def test_on_stop_the_recorder_writes_what_it_already_holds_and_a_live_graph_cannot_hold_it(
         graph, tmp_path):
-    from collab_uav_sim.tools.recorder import DRAIN_LIMIT_S, drain
+    from collab_uav_tools.recorder import DRAIN_LIMIT_S, drain
     make, executor = graph
     source = make('source')
     pub = source.create_publisher(PoseStamped, '/sim/front/pose', QoSProfile(depth=1000))

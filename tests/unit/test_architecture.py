@@ -15,8 +15,10 @@ SRC = ROOT / 'src'
 PACKAGES = sorted(p.name for p in SRC.iterdir() if (p / 'package.xml').is_file())
 
 # Modules allowed to import rclpy and message packages: nodes (*_node.py), message conversions
-# (*_messages.py), ROS adapters (ros/), command-line tools (tools/, cli.py).
-ROS_MODULE = re.compile(r'(_node\.py$|_messages\.py$|/ros/|/tools/|/cli\.py$)')
+# (*_messages.py), ROS adapters (ros/), the application's commands (commands/, cli.py) and its
+# ROS-side helpers (the bag recorder, the tools' ROS session, message formatting).
+ROS_MODULE = re.compile(r'(_node\.py$|_messages\.py$|/ros/|/commands/|/cli\.py$'
+                        r'|collab_uav_tools/(recorder|common|format)\.py$)')
 BLOCKED = ['rclpy', 'std_msgs', 'geometry_msgs', 'sensor_msgs', 'nav_msgs', 'diagnostic_msgs',
            'rosgraph_msgs', 'builtin_interfaces', 'rcl_interfaces']
 

@@ -6,7 +6,7 @@ import pytest
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
-from collab_uav_sim.bag_reader import (BagError, BagNotFoundError, BagTopicError, bag_info,
+from collab_uav_tools.bag_reader import (BagError, BagNotFoundError, BagTopicError, bag_info,
                                        field_series, iter_raw, pose_series, read_bag,
                                        twist_series)
 

@@ -204,7 +204,7 @@ def test_tiny_and_boundary_navdata_sizes(size):
 
 
 def test_benchmark_reports_median_and_max_per_input_class():
-    from ardrone_bridge.bench_codecs import run
+    from bench.codecs import run
 
     result = run(repeat=1)
     assert {"navdata_demo_500B", "navdata_mutated", "at_tick", "pave_header",

@@ -2,13 +2,14 @@
 (nothing is started here)."""
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
 import pytest
-
-from collab_uav_sim.tools import emulate, fly
-from collab_uav_sim.tools.over_wire import over_wire_specs
+from collab_uav_tools.commands import emulate, fly
+from collab_uav_tools.specs.emulator import emulator_spec
+from collab_uav_tools.specs.flight import flight_specs
+from collab_uav_tools.specs.mission import LOCKSTEP_INPUT_TIMEOUT_S, MissionOptions, graph_specs
+from collab_uav_tools.specs.over_wire import over_wire_specs
 
 
 def params(spec) -> dict[str, str]:
@@ -30,7 +31,7 @@ def test_fly_refuses_unsafe_or_incomplete_addresses(argv, message, capsys):
 def test_fly_graph_has_two_bridges_on_different_ultrasound_frequencies(tmp_path):
     args = fly.build_parser().parse_args(['--front-ip', '10.0.0.11', '--rear-ip', '10.0.0.12',
                                           '--allow-non-loopback', '--relative-state', 'camera'])
-    specs = {s.name: s for s in fly.flight_specs(args, tmp_path)}
+    specs = {s.name: s for s in flight_specs(fly.flight_options(args))}
     assert set(specs) == {'front_bridge', 'rear_bridge', 'front_autopilot', 'rear_controller'}
     front, rear = params(specs['front_bridge']), params(specs['rear_bridge'])
     assert (front['drone_ip'], rear['drone_ip']) == ('10.0.0.11', '10.0.0.12')
@@ -43,7 +44,7 @@ def test_fly_graph_has_two_bridges_on_different_ultrasound_frequencies(tmp_path)
 
 def test_loopback_flight_does_not_opt_in_to_other_networks(tmp_path):
     args = fly.build_parser().parse_args(['--front-ip', '127.0.0.2', '--rear-ip', '127.0.0.3'])
-    for spec in fly.flight_specs(args, tmp_path)[:2]:
+    for spec in flight_specs(fly.flight_options(args))[:2]:
         assert 'allow_non_loopback' not in params(spec)
 
 
@@ -62,7 +63,8 @@ def test_emulate_refuses_bad_addresses(argv, message, capsys):
 def test_emulator_spec_maps_addresses_to_vehicles_and_faults():
     args = emulate.build_parser().parse_args(['--ip', '127.0.0.2', '--ip', '127.0.0.3',
                                               '--navdata-loss', '0.1', '--fault-seed', '4'])
-    p = params(emulate.emulator_spec(['127.0.0.2', '127.0.0.3'], ['front', 'rear'], args))
+    p = params(emulator_spec(['127.0.0.2', '127.0.0.3'], ['front', 'rear'],
+                                emulate.emulator_options(args)))
     assert p['drone_ips'] == "['127.0.0.2','127.0.0.3']"
     assert p['vehicles'] == "['front','rear']"
     assert p['navdata_loss'] == '0.1' and p['fault_seed'] == '4'
@@ -71,8 +73,7 @@ def test_emulator_spec_maps_addresses_to_vehicles_and_faults():
 def test_over_wire_replaces_the_simulator_by_the_emulator_and_two_bridges(tmp_path):
     from collab_uav_sim.scenario import load_scenario
     scenario = load_scenario('step_x')
-    args = argparse.Namespace(record_images=False, realtime=False)
-    specs = over_wire_specs(scenario, Path(tmp_path), args, 10.0, 1)
+    specs = over_wire_specs(scenario, Path(tmp_path), MissionOptions(over_wire=True), 10.0, 1)
     names = [s.name for s in specs]
     assert 'simulator' not in names
     assert names[:4] == ['recorder', 'emulator', 'front_bridge', 'rear_bridge']
@@ -88,13 +89,13 @@ def test_fly_controllers_on_motion_capture_request_no_dds_deadline(tmp_path):
     """A third-party motion-capture driver offers no deadline: requesting one would match
     nothing. Camera/odometry inputs come from our own publishers, which offer one."""
     mocap = fly.build_parser().parse_args(['--front-ip', '127.0.0.2', '--rear-ip', '127.0.0.3'])
-    specs = {s.name: s for s in fly.flight_specs(mocap, tmp_path)}
+    specs = {s.name: s for s in flight_specs(fly.flight_options(mocap))}
     assert params(specs['front_autopilot'])['input_deadline_s'] == '0.0'
     assert params(specs['rear_controller'])['input_deadline_s'] == '0.0'
     onboard = fly.build_parser().parse_args(['--front-ip', '127.0.0.2', '--rear-ip', '127.0.0.3',
                                              '--front-state', 'odom',
                                              '--relative-state', 'camera'])
-    specs = {s.name: s for s in fly.flight_specs(onboard, tmp_path)}
+    specs = {s.name: s for s in flight_specs(fly.flight_options(onboard))}
     assert 'input_deadline_s' not in params(specs['front_autopilot'])  # the params file's 0.4 s
     assert 'input_deadline_s' not in params(specs['rear_controller'])
 
@@ -105,9 +106,8 @@ def test_lockstep_missions_give_the_controllers_the_simulators_patience(tmp_path
     watchdog waits as long as the simulator does, with no DDS deadline; real-time missions keep
     the flight settings of the params files."""
     from collab_uav_sim.scenario import load_scenario
-    from collab_uav_sim.tools.mission import LOCKSTEP_INPUT_TIMEOUT_S, graph_specs
-    args = argparse.Namespace(realtime=realtime, record_images=False)
-    specs = {s.name: s for s in graph_specs(load_scenario('step_x'), tmp_path, args, 5.0, 1)}
+    options = MissionOptions(realtime=realtime)
+    specs = {s.name: s for s in graph_specs(load_scenario('step_x'), tmp_path, options, 5.0, 1)}
     for name in ('front_autopilot', 'rear_controller'):
         p = params(specs[name])
         if realtime:

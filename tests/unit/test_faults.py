@@ -245,7 +245,7 @@ def test_reliability_scenarios_parse():
 
 
 def test_safety_specs_overrides_come_last_so_they_win():
-    from collab_uav_sim.tools.safety_specs import safety_specs
+    from collab_uav_tools.specs.safety import safety_specs
     scenario = load_scenario('reliability_battery')
     args = safety_specs(scenario, overrides={'battery_enabled': False,
                                              'geofence_max_m': [4.0, 4.0, 2.5],

@@ -1,4 +1,4 @@
-"""The paper's figures of merit (collab_uav_sim.metrics) on signals with analytic answers."""
+"""The paper's figures of merit (collab_uav_tools.metrics) on signals with analytic answers."""
 from __future__ import annotations
 
 import math
@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from collab_uav_sim.metrics import (FRONT_BAND_FRACTION, RELATIVE_BAND_M, first_change_time,
+from collab_uav_tools.metrics import (FRONT_BAND_FRACTION, RELATIVE_BAND_M, first_change_time,
                                     front_axis_metrics, piecewise_reference,
                                     relative_axis_metrics, settling_time)
 

@@ -6,7 +6,7 @@ sensors give: optical flow and IMU samples from the simulator's sensor models, a
 rendered at 30 fps through the AR.Drone front-camera model, segmented and solved by RPnP
 (VisionPipeline). The estimate is compared with the truth in the rear heading frame.
 
-The pipeline is built as simulated missions build it (collab_uav_sim.tools.estimation_specs):
+The pipeline is built as simulated missions build it (collab_uav_tools.specs.estimation):
 its centroid-noise floor is the simulator's measured one, sim.yaml
 ``sensors.camera.centroid_sigma_px``, not target.yaml's real-camera 0.5 px (which would make the
 fix covariance ~70x too large).

@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from collab_uav_sim.tools.teleop import Command, KeyDecoder, TeleopKeys
+from collab_uav_tools.commands.teleop import Command, KeyDecoder, TeleopKeys
 
 
 def test_decoder_names_arrows_page_keys_and_letters():
@@ -107,7 +107,7 @@ def test_bad_reference_is_a_value_error():
 
 
 def test_key_logic_imports_no_ros():
-    code = ('import sys; import collab_uav_sim.tools.teleop; '
+    code = ('import sys; import collab_uav_tools.commands.teleop; '
             'bad = [m for m in sys.modules if m.startswith(("rclpy", "geometry_msgs", '
             '"std_msgs"))]; print(bad); sys.exit(1 if bad else 0)')
     result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True)

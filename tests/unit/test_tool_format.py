@@ -6,7 +6,7 @@ import pytest
 import yaml
 from rosbags.typesys import Stores, get_typestore
 
-from collab_uav_sim.tools.format import (FieldPathError, get_field, message_to_dict,
+from collab_uav_tools.format import (FieldPathError, get_field, message_to_dict,
                                          message_to_yaml, value_to_yaml)
 
 T = get_typestore(Stores.ROS2_JAZZY).types

@@ -405,7 +405,7 @@ def _explore() -> str:
 def main(argv: Sequence[str] | None = None) -> int:
     """CLI entry: print the fit (default), ``--explore`` alternatives, ``--write`` the YAML."""
     parser = argparse.ArgumentParser(
-        prog="python -m collab_uav_control.identification",
+        prog="collab-uav identify-model",
         description="Identify the AR.Drone linear model from the paper's LQR tables.",
     )
     parser.add_argument("--write", action="store_true",

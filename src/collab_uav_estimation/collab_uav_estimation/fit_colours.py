@@ -62,7 +62,8 @@ def _read_pairs(images: Path, labels: Path) -> tuple[list[np.ndarray], list[np.n
 
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry point; returns the exit status."""
-    parser = argparse.ArgumentParser(description=__doc__.split('\n', 1)[0])
+    parser = argparse.ArgumentParser(prog='collab-uav fit-colours',
+                                     description=__doc__.split('\n', 1)[0])
     parser.add_argument('--images', required=True, type=Path, help='folder of frames')
     parser.add_argument('--labels', required=True, type=Path, help='folder of label PNGs')
     parser.add_argument('--out', required=True, type=Path, help='output YAML file')

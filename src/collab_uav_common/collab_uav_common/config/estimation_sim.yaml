@@ -1,6 +1,6 @@
 # Estimation filter parameters for SIMULATED flights: config/estimation.yaml with the relative
 # observer tuned to the simulator's sensor models (config/sim.yaml). Simulated missions use it
-# (collab_uav_sim.tools.estimation_specs passes estimation_file); real drones use
+# (collab_uav_tools.specs.estimation passes estimation_file); real drones use
 # config/estimation.yaml. Only the keys listed in tests/unit/test_estimation_files.py may differ
 # from estimation.yaml (that test keeps the two files from drifting apart).
 # Plain nested mapping, one section per filter; every key is optional (the dataclass default

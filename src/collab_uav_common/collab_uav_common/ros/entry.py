@@ -104,7 +104,7 @@ def _run_node(factory: Callable[[], Node], args: list[str] | None) -> int:
     # Python's default SIGINT raises KeyboardInterrupt wherever the main thread is, e.g. in a
     # Task finaliser, which prints a Traceback and is lost. A second signal stops at once.
     # A process that will not stop can be asked where it is: SIGUSR1 writes every thread's
-    # stack to stderr (collab_uav_sim.bringup.Graph.stop sends it before its SIGKILL).
+    # stack to stderr (collab_uav_tools.bringup.Graph.stop sends it before its SIGKILL).
     faulthandler.register(signal.SIGUSR1, all_threads=True)
     stop = threading.Event()
 

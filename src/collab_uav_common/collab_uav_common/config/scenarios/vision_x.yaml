@@ -3,7 +3,7 @@
 # with optical flow in the relative observer, relative reference 2.5 m (the camera sees the small
 # target only up to about 4 m). The front UAV flies on its own odometry (integrated optical flow:
 # its position drifts, as in the paper); heights are held on the altimeters. Motion capture is
-# ground truth only. Needs the estimators: collab_uav_sim.tools.estimation_specs.
+# ground truth only. Needs the estimators: collab_uav_tools.specs.estimation.
 description: "Vision, x axis: unit step of the front reference, relative reference 2.5 m, relative state from the camera, front state from odometry"
 paper: {section: "7.4", table: 7, figure: 8, axis: x}
 duration_s: 30.0

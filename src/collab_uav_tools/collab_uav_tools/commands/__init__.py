@@ -1,0 +1,1 @@
+"""One module per ``collab-uav`` subcommand, each with ``run(argv) -> exit status``."""
