@@ -2,7 +2,7 @@
 
 Usage::
 
-    python -m collab_uav_estimation.fit_colours --images DIR --labels DIR --out FILE
+    collab-uav fit-colours --images DIR --labels DIR --out FILE
         [--features ycbcr|cbcr] [--target target] [--threshold D2] [--trim 0.05] [--ridge 2]
 
 Input:

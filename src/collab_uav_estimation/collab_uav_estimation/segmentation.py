@@ -16,7 +16,7 @@ computed". Details follow ``reference/vision_filters.md`` §2:
 * undistortion of the centroids to normalized coordinates with ``cv2.undistortPointsIter``.
 
 The fitting of colour models from labelled frames lives here too (:func:`fit_colour_models`);
-``python -m collab_uav_estimation.fit_colours`` is its command line.
+``collab-uav fit-colours`` is its command line.
 """
 from __future__ import annotations
 

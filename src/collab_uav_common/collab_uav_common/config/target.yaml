@@ -44,7 +44,7 @@ target:
 # COLOR_BGR2YCrCb, chroma offset 128) for features "ycbcr", or [Cb, Cr] for "cbcr". A pixel is
 # colour k if d2_k < threshold_d2 and d2_k is the smallest (chi-square: 3 dof 99.7 % = 14.2).
 # Retrain for your markers and lighting with
-#   python -m collab_uav_estimation.fit_colours --images DIR --labels DIR --out FILE
+#   collab-uav fit-colours --images DIR --labels DIR --out FILE
 # (label PNGs: pixel value k = marker k, 1-based in the order of target.markers, 0 = background),
 # then paste the printed colour_models block here.
 # Default models: fitted with fit_colours on 40 frames rendered by collab_uav_sim.camera_render
