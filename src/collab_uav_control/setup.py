@@ -14,7 +14,7 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
     ],
-    install_requires=['collab_uav_common', 'numpy', 'scipy', 'control', 'pyyaml'],
+    install_requires=['collab_uav_common', 'numpy', 'scipy', 'pyyaml'],
     zip_safe=False,
     maintainer='collab_uav maintainers',
     maintainer_email='maintainers@collab-uav.invalid',

@@ -20,7 +20,6 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-import control
 import numpy as np
 import scipy.linalg
 import yaml
@@ -194,7 +193,9 @@ def discretize_zoh(a: np.ndarray, b: np.ndarray, ts: float) -> tuple[np.ndarray,
 def dlqr_gain(
     a: np.ndarray, b: np.ndarray, q: np.ndarray, r: np.ndarray | float, ts: float
 ) -> np.ndarray:
-    """Discrete LQR gain of the ZOH-discretised continuous model (python-control ``dlqr``).
+    """Discrete LQR gain of the ZOH-discretised continuous model (what python-control's ``dlqr``
+    computes without slycot, without importing python-control, which pulls in matplotlib.pyplot
+    and costs every controller process about two seconds at start-up).
 
     Minimises sum_k x_k' Q x_k + u_k' R u_k for x_{k+1} = Ad x_k + Bd u_k, u_k = -K x_k.
 
@@ -220,10 +221,14 @@ def dlqr_gain(
     if rm.shape != (m, m):
         raise LqrDesignError(f"R must be {m}x{m}, got {rm.shape}")
     try:
-        k, _, _ = control.dlqr(ad, bd, qm, rm)
-    except (ValueError, np.linalg.LinAlgError, control.ControlArgument) as exc:
+        p = scipy.linalg.solve_discrete_are(ad, bd, qm, rm)
+        # K = (R + Bd' P Bd)^-1 Bd' P Ad
+        k = np.linalg.solve(rm + bd.T @ p @ bd, bd.T @ p @ ad)
+    except (ValueError, np.linalg.LinAlgError) as exc:
         raise LqrDesignError(f"discrete Riccati equation has no stabilising solution: {exc}") \
             from exc
+    if not np.all(np.isfinite(k)) or np.max(np.abs(np.linalg.eigvals(ad - bd @ k))) >= 1.0:
+        raise LqrDesignError("discrete Riccati equation has no stabilising solution")
     return np.asarray(k, dtype=float)
 
 
