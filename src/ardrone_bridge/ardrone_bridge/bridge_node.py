@@ -10,8 +10,9 @@ A change of the link state (value ``link_state``: ``ok``, ``degraded`` — navda
 rate, WARN —, ``interrupted`` — no navdata for ``navdata_gap_s``, ERROR —, ``lost`` — no
 session, ERROR; reliability case #19, docs/bridge.md "Link loss") publishes them at once too,
 from a watcher thread that sleeps until the silence would become an interruption.
-The link itself (sockets, the 30 ms tick, the command watchdogs, the handshake) is
-:class:`ardrone_bridge.link.ArdroneLink`, on the steady clock, independent of ROS time.
+The link itself is :class:`ardrone_bridge.link.io.ArdroneLink` (sockets, threads, the 30 ms
+tick) driving :class:`ardrone_bridge.link.core.LinkCore` (handshake, command watchdogs, navdata
+supervision), on the steady clock, independent of ROS time.
 
 Exclusivity: two bridges on one machine must not drive the same drone address or use the same
 ultrasound frequency. Each bridge holds an exclusive ``flock`` on ``<run_dir>/address-<ip>.lock``
@@ -46,7 +47,8 @@ from . import bridge_messages as bm
 from .at_commands import config_value_text
 from .errors import VehicleLimitsError
 from .frames import VehicleLimits, cmd_vel_to_pcmd
-from .link import ArdroneLink, LinkConfig, LinkConfigError, SecurityAlarm
+from .link.core import LinkConfig, LinkConfigError, SecurityAlarm
+from .link.io import ArdroneLink
 from .navdata import NavdataPacket
 
 #: demo + time + raw_measures + phys_measures + altitude + vision_detect + wifi: the demo packet

@@ -1,14 +1,9 @@
-"""The AR.Drone 2.0 link: AT commands out, navdata and video in, with the bridge's safety timers.
+"""The AR.Drone 2.0 link protocol core: what to send when, and what to make of each navdata.
 
-Pure Python (sockets, threads, the codecs of this package; no rclpy). Two layers:
-
-* :class:`LinkCore` — the state machine, with time passed in (``now`` on a steady clock, seconds)
-  and no sockets: what to send at each tick, what to make of each navdata datagram. Unit tests
-  drive it with a fake clock.
-* :class:`ArdroneLink` — the sockets and threads around it: a tick thread on the steady clock, a
-  navdata receive thread, and the video TCP client with its
-  :class:`~ardrone_bridge.video.ArdroneVideoDecoder` in a worker process of its own
-  (:func:`video_worker`), so H.264 decoding never holds the GIL the keep-alive needs.
+Pure: no sockets, no threads, no clock. Time comes in as ``now`` (steady-clock seconds) with every
+event (a tick, a navdata datagram, a command); what goes out is a :class:`TickOutput` (AT
+datagrams, the navdata trigger). :class:`~ardrone_bridge.link.io.ArdroneLink` drives it from its
+sockets and threads; the unit tests drive it on a fake clock.
 
 Protocol (``/work/shared/reference/ardrone_protocol.md``, "reference §n"; docs/bridge.md):
 
@@ -22,7 +17,8 @@ Protocol (``/work/shared/reference/ardrone_protocol.md``, "reference §n"; docs/
   across sessions (no surprise land or take-off on a reconnect).
 * Every ``tick_s`` (30 ms, §2.3): ``AT*REF`` (once the drone's flight state is known: a bridge
   started next to a flying drone must not send "land") and ``AT*PCMD``; ``AT*COMWDG`` first when
-  navdata reports the com-watchdog bit 30 outside bootstrap.
+  navdata reports the com-watchdog bit 30 outside bootstrap. :func:`next_tick` is the absolute
+  schedule of those ticks.
 * Command watchdog (reliability case #1): no fresh command for ``hover_timeout_s`` (250 ms) → PCMD
   hover (flag 0) until a fresh command arrives; none for ``land_timeout_s`` (2 s) while flying →
   land (take-off bit cleared). The bridge never sets the emergency bit while the drone flies; a
@@ -46,20 +42,12 @@ import collections
 import dataclasses
 import ipaddress
 import math
-import os
-import select
-import socket
-import sys
-import threading
-import time
-from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from .at_commands import (CTRL_MODE_ACK, REF_BASE, REF_EMERGENCY_BIT, REF_TAKEOFF_BIT, AtCommand,
-                          AtEncoder, Comwdg, Config, Ctrl, Pcmd, Ref, config_value_text)
-from .errors import BridgeProtocolError, DecodeCounters
-from .navdata import ControlState, DroneState, DroneStateFlag, NavdataPacket, decode_navdata
-from .video import ArdroneVideoDecoder, DecodedFrame
+from ..at_commands import (CTRL_MODE_ACK, REF_BASE, REF_EMERGENCY_BIT, REF_TAKEOFF_BIT, AtCommand,
+                           AtEncoder, Comwdg, Config, Ctrl, Pcmd, Ref, config_value_text)
+from ..errors import BridgeProtocolError, DecodeCounters
+from ..navdata import ControlState, DroneState, DroneStateFlag, NavdataPacket, decode_navdata
 
 __all__ = [
     'NAVDATA_TRIGGER',
@@ -69,12 +57,12 @@ __all__ = [
     'SecurityAlarm',
     'SECURITY_REASONS',
     'flight_phase',
+    'next_tick',
     'LinkCore',
-    'ArdroneLink',
-    'video_worker',
     'check_drone_address',
     'resolve_bind_address',
 ]
+
 
 #: The SDK's navdata trigger: int32 1 (unicast), reference §3.1.
 NAVDATA_TRIGGER = b'\x01\x00\x00\x00'
@@ -277,6 +265,26 @@ def flight_phase(state: DroneState, major: int | None, previous: str | None) -> 
     return ('landing' if previous == 'landing' else 'up'), False
 
 
+
+def next_tick(due: float, now: float, tick_s: float) -> tuple[float, float]:
+    """The absolute tick schedule: the tick after the one ``due`` and how long to wait for it.
+
+    Args:
+        due: when the tick just sent was due [s].
+        now: the time after sending it [s].
+        tick_s: the tick period [s].
+    Returns:
+        ``(next_due, delay)``: ``due + tick_s`` (no drift) and the wait until then (≤ 0: late,
+        send at once); after a stall of more than a tick, ``now + tick_s`` and a full tick
+        instead (resynchronise rather than send a burst of catch-up ticks).
+    """
+    due += tick_s
+    delay = due - now
+    if delay < -tick_s:
+        return now + tick_s, tick_s
+    return due, delay
+
+
 @dataclass(frozen=True)
 class SecurityAlarm:
     """An uncommanded transition seen in navdata (reliability case #23).
@@ -333,7 +341,8 @@ class _ConfigStep:
 class LinkCore:
     """The link's state machine (no sockets, no threads; ``now`` is steady-clock seconds).
 
-    Thread safety: callers serialise access (:class:`ArdroneLink` holds a lock).
+    Thread safety: callers serialise access
+    (:class:`~ardrone_bridge.link.io.ArdroneLink` holds a lock).
     """
 
     def __init__(self, config: LinkConfig, counters: DecodeCounters | None = None) -> None:
@@ -764,351 +773,3 @@ class LinkCore:
         out.update(self.counters.snapshot())
         out.update({f'event.{k}': v for k, v in sorted(self.events.items())})
         return out
-
-
-class ArdroneLink:
-    """Sockets and threads of one drone link around :class:`LinkCore`.
-
-    Args:
-        config: the link settings.
-        on_navdata: called with ``(packet, receive_time)`` for every accepted navdata packet
-            (receive thread).
-        on_video_frame: called with ``(frame, receive_time)`` for every decoded image (video
-            thread).
-        clock: steady clock [s] (``time.monotonic``); tests may pass their own.
-        on_security_alarm: called with ``(alarm, receive_time)`` when a SECURITY alarm is
-            latched (receive thread, right after the offending packet and before
-            ``on_navdata``: the alarm goes out first).
-    """
-
-    def __init__(self, config: LinkConfig,
-                 on_navdata: Callable[[NavdataPacket, float], None] | None = None,
-                 on_video_frame: Callable[[DecodedFrame, float], None] | None = None,
-                 clock: Callable[[], float] = time.monotonic,
-                 on_security_alarm: Callable[[SecurityAlarm, float], None] | None = None,
-                 ) -> None:
-        self.config = config
-        self.clock = clock
-        self.counters = DecodeCounters()
-        self.core = LinkCore(config, self.counters)
-        self.on_navdata = on_navdata
-        self.on_video_frame = on_video_frame
-        self.on_security_alarm = on_security_alarm
-        self.lock = threading.Lock()
-        self._stop = threading.Event()
-        self._threads: list[threading.Thread] = []
-        self.at_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.nav_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        try:
-            self.at_sock.bind((config.bind_address, 0))
-            self.nav_sock.bind((config.bind_address, 0))
-        except OSError:
-            self.close()
-            raise
-        self.video_connected = False
-        self.video_counters: dict[str, int] = {}
-        self.tick_nice = 0
-        self.tick_gaps: collections.deque[float] = collections.deque(maxlen=2000)
-
-    # ------------------------------------------------------------------ life cycle
-    def start(self) -> None:
-        """Start the tick, navdata and (if enabled) video threads.
-
-        The interpreter's thread switch interval is lowered to 1 ms so the tick thread gets the
-        GIL promptly after its sleep (the default 5 ms, times a few busy threads, shows in the
-        keep-alive gaps).
-        """
-        if sys.getswitchinterval() > 0.001:
-            sys.setswitchinterval(0.001)
-        targets = [self._tick_loop, self._navdata_loop]
-        if self.config.video:
-            targets.append(self._video_loop)
-        for target in targets:
-            thread = threading.Thread(target=target, name=f'ardrone-{target.__name__}',
-                                      daemon=True)
-            thread.start()
-            self._threads.append(thread)
-
-    def stop(self) -> None:
-        """Stop the threads and close the sockets (no further packet is sent)."""
-        self._stop.set()
-        for thread in self._threads:
-            thread.join(timeout=2.0)
-        self._threads.clear()
-        self.close()
-
-    def close(self) -> None:
-        for sock in (self.at_sock, self.nav_sock):
-            try:
-                sock.close()
-            except OSError:
-                pass
-
-    def local_addresses(self) -> dict[str, tuple[str, int]]:
-        """``getsockname()`` of the AT and navdata sockets."""
-        return {'at': self.at_sock.getsockname(), 'navdata': self.nav_sock.getsockname()}
-
-    # ------------------------------------------------------------------ commands (any thread)
-    def set_command(self, pcmd: Pcmd | None) -> None:
-        with self.lock:
-            self.core.set_command(pcmd, self.clock())
-
-    def takeoff(self) -> None:
-        with self.lock:
-            self.core.takeoff(self.clock())
-
-    def land(self) -> None:
-        with self.lock:
-            self.core.land(self.clock())
-
-    def reset(self) -> bool:
-        with self.lock:
-            return self.core.reset(self.clock())
-
-    def clear_security_alarm(self) -> bool:
-        with self.lock:
-            return self.core.clear_security_alarm(self.clock())
-
-    def status(self) -> dict[str, object]:
-        with self.lock:
-            out = self.core.status(self.clock())
-        gaps = sorted(self.tick_gaps)
-        if gaps:
-            out['tick_gap_p99_ms'] = round(1000 * gaps[min(len(gaps) - 1,
-                                                           int(0.99 * len(gaps)))], 1)
-            out['tick_gap_max_ms'] = round(1000 * gaps[-1], 1)
-        out.update(self.video_counters)
-        out['video_connected'] = self.video_connected
-        out['tick_nice'] = self.tick_nice
-        return out
-
-    # ------------------------------------------------------------------ threads
-    def _tick_loop(self) -> None:
-        c = self.config
-        # The keep-alive is the safety-critical thread: ask the kernel to prefer it. Lowering
-        # the nice value needs privilege (root, CAP_SYS_NICE or `ulimit -e`); without it the
-        # thread keeps the default priority and the attempt is only reported.
-        if c.tick_nice < 0:
-            try:
-                os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), c.tick_nice)
-                self.tick_nice = c.tick_nice
-            except (AttributeError, OSError):
-                self.counters.increment('link.tick_priority_refused')
-        next_at = self.clock()
-        last_sent: float | None = None
-        while not self._stop.is_set():
-            now = self.clock()
-            with self.lock:
-                out = self.core.tick(now)
-            try:
-                if out.send_trigger:
-                    self.nav_sock.sendto(NAVDATA_TRIGGER, (c.drone_ip, c.navdata_port))
-                for datagram in out.datagrams:
-                    self.at_sock.sendto(datagram, (c.drone_ip, c.at_port))
-            except OSError:
-                self.counters.increment('link.send_errors')
-            if last_sent is not None:
-                self.tick_gaps.append(now - last_sent)
-            last_sent = now
-            # Absolute schedule on the steady clock: no drift; after a stall, resynchronise.
-            next_at += c.tick_s
-            delay = next_at - self.clock()
-            if delay < -c.tick_s:
-                next_at = self.clock() + c.tick_s
-                delay = c.tick_s
-            if delay > 0:
-                self._stop.wait(delay)
-
-    def _navdata_loop(self) -> None:
-        while not self._stop.is_set():
-            try:
-                ready, _, _ = select.select([self.nav_sock], [], [], 0.1)
-                if not ready:
-                    continue
-                data, source = self.nav_sock.recvfrom(65535)
-            except (OSError, ValueError):
-                if self._stop.is_set():
-                    return
-                self.counters.increment('link.receive_errors')
-                time.sleep(0.01)
-                continue
-            now = self.clock()
-            with self.lock:
-                latched = self.core.security_alarm
-                packet = self.core.on_navdata(data, source, now)
-                raised = self.core.security_alarm
-            if raised is not None and raised is not latched and self.on_security_alarm:
-                self.on_security_alarm(raised, now)
-            if packet is not None and self.on_navdata is not None:
-                self.on_navdata(packet, now)
-
-    def _video_loop(self) -> None:
-        """Receive decoded frames from the video worker process and hand them to the callback.
-
-        Decoding H.264 holds this interpreter's GIL for milliseconds at a time; in a process of
-        its own it cannot delay the 30 ms keep-alive of the tick thread. The worker is a plain
-        ``python -c`` child (no fork of a process with DDS threads, no re-import of ``__main__``);
-        frames come back pickled on its stdout, length-prefixed; closing its stdin stops it.
-        """
-        import pickle
-        import subprocess
-        c = self.config
-        code = ('import sys; from ardrone_bridge.link import video_worker_main; '
-                'video_worker_main(sys.argv[1:])')
-        try:
-            worker = subprocess.Popen(
-                [sys.executable, '-c', code, c.drone_ip, str(c.video_port), c.bind_address,
-                 repr(float(c.video_reconnect_s))],
-                stdin=subprocess.PIPE, stdout=subprocess.PIPE, bufsize=0)
-        except OSError:
-            self.counters.increment('link.video_worker_failed')
-            return
-        assert worker.stdout is not None and worker.stdin is not None
-        reader = worker.stdout
-        try:
-            while not self._stop.is_set():
-                ready, _, _ = select.select([reader], [], [], 0.2)
-                if not ready:
-                    if worker.poll() is not None:
-                        self.counters.increment('link.video_worker_died')
-                        return
-                    continue
-                head = _read_exactly(reader, 4)
-                if head is None:
-                    return
-                body = _read_exactly(reader, int.from_bytes(head, 'little'))
-                if body is None:
-                    return
-                kind, payload = pickle.loads(body)  # our own child: trusted
-                if kind == 'frame':
-                    frame, = payload
-                    if self.on_video_frame is not None:
-                        self.on_video_frame(frame, self.clock())
-                elif kind == 'status':
-                    counters, connected = payload
-                    self.video_counters = counters
-                    self.video_connected = connected
-        finally:
-            self.video_connected = False
-            try:
-                worker.stdin.close()
-            except OSError:
-                pass
-            try:
-                worker.wait(timeout=1.0)
-            except subprocess.TimeoutExpired:
-                worker.kill()
-                worker.wait(timeout=1.0)
-            reader.close()
-
-
-def _read_exactly(stream, size: int) -> bytes | None:
-    chunks = []
-    while size > 0:
-        chunk = stream.read(size)
-        if not chunk:
-            return None
-        chunks.append(chunk)
-        size -= len(chunk)
-    return b''.join(chunks)
-
-
-class _StdioChannel:
-    """The worker's side: pickled, length-prefixed messages on stdout; stdin EOF = stop."""
-
-    def __init__(self) -> None:
-        import pickle
-        self._pickle = pickle
-        self._out = os.fdopen(1, 'wb', buffering=0, closefd=False)
-
-    def send(self, message) -> None:
-        data = self._pickle.dumps(message, protocol=self._pickle.HIGHEST_PROTOCOL)
-        self._out.write(len(data).to_bytes(4, 'little') + data)
-
-    def poll(self) -> bool:
-        ready, _, _ = select.select([0], [], [], 0)
-        return bool(ready)
-
-    def recv(self):
-        data = os.read(0, 4096)
-        return ('stop', None) if not data else ('noop', None)
-
-
-def video_worker_main(argv: list[str]) -> None:
-    """Entry of the video worker process: ``drone_ip video_port bind_address reconnect_s``."""
-    drone_ip, port, bind_address, reconnect_s = argv
-    try:
-        video_worker(_StdioChannel(), drone_ip, int(port), bind_address, float(reconnect_s))
-    except (BrokenPipeError, KeyboardInterrupt):
-        pass
-
-
-def video_worker(conn, drone_ip: str, video_port: int, bind_address: str,
-                 reconnect_s: float) -> None:
-    """The video client, in a process of its own: TCP to ``(drone_ip, video_port)`` only, PaVE
-    parsing and H.264 decoding; sends ``('frame', (DecodedFrame,))`` and, every second,
-    ``('status', (counters, connected))`` on ``conn``. Stops on ``('stop', _)``, a closed pipe or
-    the death of its parent."""
-    parent_pid = os.getppid()
-    decoder = ArdroneVideoDecoder()
-    connected = False
-    last_status = 0.0
-
-    def report(force: bool = False) -> bool:
-        nonlocal last_status
-        now = time.monotonic()
-        if force or now - last_status >= 1.0:
-            last_status = now
-            try:
-                conn.send(('status', (decoder.counters.snapshot(), connected)))
-            except (OSError, ValueError):
-                return False
-        return True
-
-    def should_stop() -> bool:
-        if os.getppid() != parent_pid:
-            return True
-        try:
-            return conn.poll() and conn.recv()[0] == 'stop'
-        except (EOFError, OSError):
-            return True
-
-    while not should_stop():
-        sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
-        try:
-            sock.bind((bind_address, 0))
-            sock.settimeout(1.0)
-            sock.connect((drone_ip, video_port))
-            if tuple(sock.getpeername()[:2]) != (drone_ip, video_port):
-                decoder.counters.increment('link.foreign_video')
-                raise OSError('unexpected video peer')
-            connected = True
-            decoder.counters.increment('link.video_connections')
-            decoder.reset()
-            report(force=True)
-            sock.settimeout(0.2)
-            while not should_stop():
-                try:
-                    chunk = sock.recv(65536)
-                except socket.timeout:
-                    if not report():
-                        return
-                    continue
-                if not chunk:
-                    break  # the drone closed the stream
-                for frame in decoder.feed(chunk):
-                    conn.send(('frame', (frame,)))
-                if not report():
-                    return
-        except (OSError, ValueError):
-            pass
-        finally:
-            connected = False
-            sock.close()
-        if not report(force=True):
-            return
-        deadline = time.monotonic() + reconnect_s
-        while time.monotonic() < deadline:
-            if should_stop():
-                return
-            time.sleep(0.05)
