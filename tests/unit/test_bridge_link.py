@@ -1,16 +1,23 @@
-"""The AR.Drone link state machine (ardrone_bridge.link.LinkCore) on a fake steady clock."""
+"""The AR.Drone link protocol core (ardrone_bridge.link.core.LinkCore) on a fake steady clock;
+the sockets of ardrone_bridge.link.io and the video worker's pipe."""
 from __future__ import annotations
 
+import ast
 import math
+import select
 import socket
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from ardrone_bridge.at_commands import (REF_EMERGENCY_BIT, Comwdg, Config, Ctrl, Pcmd, Ref,
                                         parse_at_datagram)
-from ardrone_bridge.link import (NAVDATA_TRIGGER, SECURITY_REASONS, ArdroneLink, LinkConfig,
-                                 LinkConfigError, LinkCore, flight_phase)
+from ardrone_bridge.link.core import (NAVDATA_TRIGGER, SECURITY_REASONS, LinkConfig,
+                                      LinkConfigError, LinkCore, flight_phase, next_tick)
+from ardrone_bridge.link.io import ArdroneLink
+from ardrone_bridge.link.video_worker import (encode_message, read_message, start_video_worker,
+                                              stop_video_worker)
 from ardrone_bridge.navdata import (ControlState, DemoOption, DroneState, NavdataPacket,
                                     encode_navdata)
 
@@ -317,6 +324,89 @@ def test_config_values_that_could_inject_a_command_are_refused_before_sending():
     from ardrone_bridge.errors import ConfigValueError
     with pytest.raises(ConfigValueError):
         LinkConfig(DRONE, configs=(('pic:ultrasound_freq', '7"\rAT*REF=1,290717952\r'),))
+
+
+#: What the protocol core must not touch: sockets, threads, processes, clocks.
+IO_MODULES = {'socket', 'select', 'selectors', 'ssl', 'threading', 'multiprocessing',
+              'subprocess', 'asyncio', 'os', 'sys', 'signal', 'time', 'datetime'}
+
+
+def test_the_link_core_imports_no_sockets_threads_processes_or_clocks():
+    import ardrone_bridge.link.core as core_module
+    tree = ast.parse(Path(core_module.__file__).read_text(encoding='utf-8'))
+    imported = {alias.name.split('.')[0] for node in ast.walk(tree)
+                if isinstance(node, ast.Import) for alias in node.names}
+    imported |= {node.module.split('.')[0] for node in ast.walk(tree)
+                 if isinstance(node, ast.ImportFrom) and node.level == 0 and node.module}
+    assert 'math' in imported, 'the import scan found nothing'
+    assert not imported & IO_MODULES
+
+
+def test_tick_schedule_does_not_drift_with_late_wake_ups():
+    rng = np.random.default_rng(2)
+    due = 0.0
+    for _ in range(1000):
+        now = due + float(rng.uniform(0.0, 0.02)) + 0.001  # woke up late, 1 ms to send
+        previous = due
+        due, delay = next_tick(due, now, TICK)
+        assert due == pytest.approx(previous + TICK) and delay == pytest.approx(due - now)
+    assert due == pytest.approx(1000 * TICK), 'the schedule is absolute: no drift'
+
+
+def test_tick_schedule_catches_up_a_short_delay_and_resynchronises_after_a_stall():
+    due, delay = next_tick(3.0, 3.0 + 1.5 * TICK, TICK)  # the next tick is half a tick late
+    assert due == pytest.approx(3.0 + TICK) and delay == pytest.approx(-0.5 * TICK)
+    due, delay = next_tick(3.0, 3.5, TICK)  # stalled 0.5 s: no burst of 16 catch-up ticks
+    assert due == pytest.approx(3.5 + TICK) and delay == pytest.approx(TICK)
+
+
+class ShortReads:
+    """A pipe that hands out at most ``size`` bytes per read."""
+
+    def __init__(self, data: bytes, size: int = 3) -> None:
+        self.data, self.size = data, size
+
+    def read(self, n: int) -> bytes:
+        chunk, self.data = self.data[:min(n, self.size)], self.data[min(n, self.size):]
+        return chunk
+
+
+def test_video_worker_messages_survive_short_reads_and_a_cut_stream_ends_them():
+    image = np.arange(360 * 640 * 3, dtype=np.uint8).reshape(360, 640, 3)
+    status = ('status', ({'link.video_connections': 1}, True))
+    stream = ShortReads(encode_message(('frame', (image,))) + encode_message(status), size=1000)
+    kind, (received,) = read_message(stream)
+    assert kind == 'frame'
+    np.testing.assert_array_equal(received, image)
+    assert read_message(stream) == status
+    assert read_message(stream) is None, 'end of the stream'
+    assert read_message(ShortReads(encode_message(status)[:-1])) is None, 'worker died mid-way'
+    assert read_message(ShortReads(encode_message(status)[:2])) is None, 'cut in the length'
+
+
+def test_video_worker_process_connects_reports_and_stops_when_its_stdin_closes():
+    server = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+    server.bind(('127.0.0.28', 0))
+    server.listen(1)
+    server.settimeout(30.0)
+    worker = start_video_worker('127.0.0.28', server.getsockname()[1], '127.0.0.1', 1.0)
+    conn = None
+    try:
+        conn, peer = server.accept()
+        assert peer[0] == '127.0.0.1'
+        ready, _, _ = select.select([worker.stdout], [], [], 30.0)
+        assert ready, 'no status from the worker'
+        kind, (counters, connected) = read_message(worker.stdout)
+        assert kind == 'status' and connected and counters['link.video_connections'] == 1
+        worker.stdin.close()  # the stop signal
+        conn.settimeout(30.0)
+        assert conn.recv(1) == b'', 'the worker closes the stream when its stdin closes'
+        assert worker.wait(timeout=30.0) == 0
+    finally:
+        stop_video_worker(worker)
+        if conn is not None:
+            conn.close()
+        server.close()
 
 
 def test_link_sockets_bind_loopback_and_the_trigger_comes_from_the_navdata_socket():
@@ -823,14 +913,34 @@ class FakeFirmware:
                                             (DemoOption(ctrl_state=int(major) << 16),)))
 
 
+class RefLog:
+    """When the bridge last sent a REF with the take-off bit, without it, and with the emergency
+    bit (bit 8), read from its tick outputs [s]."""
+
+    def __init__(self) -> None:
+        self.takeoff = self.land = self.emergency = -math.inf
+
+    def note(self, out, now: float) -> None:
+        for c in out.commands:
+            if isinstance(c, Ref):
+                if c.takeoff_requested:
+                    self.takeoff = now
+                else:
+                    self.land = now
+                if c.emergency_requested:
+                    self.emergency = now
+
+
 def fly_randomly(core: LinkCore, firmware: FakeFirmware, rng: np.random.Generator,
-                 seconds: float, t: float = 0.0, inject=None) -> tuple[float, int | None]:
+                 seconds: float, t: float = 0.0, inject=None,
+                 refs: RefLog | None = None) -> tuple[float, int | None]:
     """Random normal use on a 10 ms grid: operator actions, a controller that comes and goes,
     bridge stalls, one-way WiFi losses, the firmware's own landings and emergencies.
     ``inject(t) -> bool`` may make the firmware do something uncommanded (returns True once it
-    did); the loop then stops at the first accepted packet after it. Returns the time reached
-    and that packet's sequence number (None: no injection)."""
-    next_tick = t
+    did); the loop then stops at the first accepted packet after it. ``refs`` records the REFs
+    the bridge sent. Returns the time reached and that packet's sequence number (None: no
+    injection)."""
+    tick_due = t
     stall_until = -math.inf
     streaming = False
     end = t + seconds
@@ -848,8 +958,8 @@ def fly_randomly(core: LinkCore, firmware: FakeFirmware, rng: np.random.Generato
             firmware.own_event(t)
         elif r < 0.0034 and firmware.phase == 'ground':
             firmware.vbat_low = False  # battery swapped
-        if t >= next_tick and t >= stall_until:
-            next_tick = t + TICK
+        if t >= tick_due and t >= stall_until:
+            tick_due = t + TICK
             a = rng.random()
             if a < 0.004:
                 core.takeoff(t)
@@ -862,7 +972,10 @@ def fly_randomly(core: LinkCore, firmware: FakeFirmware, rng: np.random.Generato
             if streaming or a > 0.98:
                 core.set_command(Pcmd(1, float(rng.uniform(-0.3, 0.3)), 0.0, 0.0, 0.0)
                                  if rng.random() < 0.5 else Pcmd.hover(), t)
-            firmware.hear(core.tick(t), t)
+            out = core.tick(t)
+            if refs is not None:
+                refs.note(out, t)
+            firmware.hear(out, t)
         firmware.step(t)
         if inject is not None and not injected:
             injected = inject(t)
@@ -896,18 +1009,18 @@ def test_a_third_party_in_the_same_random_use_is_caught_on_its_first_packet(kind
     rng = np.random.default_rng(11)
     core = make_core()
     firmware = FakeFirmware(rng)
-    t, _ = fly_randomly(core, firmware, rng, 20.0)
+    refs = RefLog()
+    t, _ = fly_randomly(core, firmware, rng, 20.0, refs=refs)
     injected: list[float] = []
 
     def inject(now: float) -> bool:
         fw = firmware
-        settled = now - max(core._ref_takeoff_at or -math.inf, core._ref_land_at or -math.inf,
-                            core._ref_emergency_at or -math.inf) < 0.05 and fw.streaming and \
+        settled = now - max(refs.takeoff, refs.land, refs.emergency) < 0.05 and fw.streaming and \
             now >= fw.nav_lost_until and now >= fw.at_lost_until and fw.demo and not fw.pending
         if not settled or fw.emergency or fw.vbat_low or fw.com_lost or fw.wdg:
             return False
-        last_takeoff = core._ref_takeoff_at or -math.inf
-        last_land = core._ref_land_at or -math.inf
+        last_takeoff = refs.takeoff
+        last_land = refs.land
         if kind == 'takeoff' and fw.phase == 'ground' and now - last_takeoff > 1.5:
             fw._enter('takeoff', now)
         elif kind == 'land' and fw.phase == 'up' and now - last_land > 1.5:
@@ -923,7 +1036,7 @@ def test_a_third_party_in_the_same_random_use_is_caught_on_its_first_packet(kind
         return True
 
     assert core.security_alarms == 0
-    _, first_seq = fly_randomly(core, firmware, rng, 60.0, t, inject=inject)
+    _, first_seq = fly_randomly(core, firmware, rng, 60.0, t, inject=inject, refs=refs)
     assert injected and first_seq is not None, 'the injection never found its moment'
     alarm = core.security_alarm
     assert alarm is not None, 'no alarm on the first packet after the injection'
