@@ -6,6 +6,8 @@ import ast
 import math
 import select
 import socket
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -340,6 +342,18 @@ def test_the_link_core_imports_no_sockets_threads_processes_or_clocks():
                  if isinstance(node, ast.ImportFrom) and node.level == 0 and node.module}
     assert 'math' in imported, 'the import scan found nothing'
     assert not imported & IO_MODULES
+
+
+def test_importing_the_link_core_loads_no_socket_process_or_video_module():
+    script = ('import sys, ardrone_bridge.link.core\n'
+              'print(sorted(m for m in sys.modules if m.split(".")[0] in {"socket", "select", '
+              '"selectors", "subprocess", "multiprocessing", "asyncio", "av"} or m in '
+              '{"ardrone_bridge.link.io", "ardrone_bridge.link.video_worker", '
+              '"ardrone_bridge.video"}))')
+    result = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True,
+                            timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() == '[]'
 
 
 def test_tick_schedule_does_not_drift_with_late_wake_ups():

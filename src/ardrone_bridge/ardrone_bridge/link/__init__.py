@@ -9,13 +9,20 @@ Pure Python (no rclpy), in three layers:
 * :mod:`.video_worker` — the video client in a worker process of its own, so H.264 decoding
   never holds the GIL the keep-alive needs.
 
-This package re-exports the names its users import (``from ardrone_bridge.link import ...``).
+This package re-exports the names its users import (``from ardrone_bridge.link import ...``);
+those of the I/O layers on first use, so importing the core loads no socket, process or codec.
 """
+from __future__ import annotations
+
+import importlib
+
 from .core import (NAVDATA_TRIGGER, SECURITY_REASONS, LinkConfig, LinkConfigError, LinkCore,
                    SecurityAlarm, TickOutput, check_drone_address, flight_phase, next_tick,
                    resolve_bind_address)
-from .io import ArdroneLink
-from .video_worker import video_worker, video_worker_main
+
+#: name → module of the names imported on first use
+_LAZY = {'ArdroneLink': '.io', 'video_worker': '.video_worker',
+         'video_worker_main': '.video_worker'}
 
 __all__ = [
     'NAVDATA_TRIGGER',
@@ -33,3 +40,10 @@ __all__ = [
     'check_drone_address',
     'resolve_bind_address',
 ]
+
+
+def __getattr__(name: str):
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
+    return getattr(importlib.import_module(module, __name__), name)
