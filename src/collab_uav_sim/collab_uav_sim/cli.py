@@ -14,6 +14,8 @@ SUBCOMMANDS: dict[str, tuple[str, str, str]] = {
               "print the LQR gains next to the paper's Tables 3 and 4"),
     'mission': ('collab_uav_sim.tools.mission', 'run',
                 'fly a scenario through the node graph in simulation and record a bag'),
+    'sweep': ('collab_uav_sim.tools.sweep', 'run',
+              'many missions side by side (seeds, parameter grid): summary of every figure'),
     'report': ('collab_uav_sim.report', 'run',
                "the paper's figures of merit from a bag: metrics.json, report.md, plots"),
     'topic': ('collab_uav_sim.tools.topic', 'run', 'list, info, echo, hz: like `ros2 topic`'),

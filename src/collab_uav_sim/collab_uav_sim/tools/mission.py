@@ -55,6 +55,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--quiet', action='store_true', help='no progress line')
     parser.add_argument('--no-report', action='store_true',
                         help='do not compute the report (metrics.json, report.md, plots)')
+    parser.add_argument('--no-plots', action='store_true',
+                        help='report without its plots (metrics.json and report.md only)')
     return parser
 
 
@@ -296,7 +298,7 @@ def run(argv: list[str]) -> int:
             from collab_uav_sim.report import ReportError, markdown_report, report_bag
             from collab_uav_sim.bag_reader import BagError
             try:
-                metrics = report_bag(bag, out)
+                metrics = report_bag(bag, out, plots=not args.no_plots)
                 print(markdown_report(metrics, str(bag)))
                 print(f'report: {out / "report.md"}, {out / "metrics.json"}, '
                       f'{out / "positions.png"}', file=sys.stderr)
