@@ -22,6 +22,7 @@
   <exec_depend>python3-opencv</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-distributed</exec_depend>
   <exec_depend>ardrone_bridge</exec_depend>
   <exec_depend>collab_uav_estimation</exec_depend>
 

@@ -14,7 +14,7 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
     ],
-    install_requires=['collab_uav_common', 'collab_uav_control', 'numpy', 'scipy', 'pyyaml', 'opencv-python-headless', 'rosbags', 'matplotlib', 'ardrone_bridge', 'collab_uav_estimation'],
+    install_requires=['collab_uav_common', 'collab_uav_control', 'numpy', 'scipy', 'pyyaml', 'opencv-python-headless', 'rosbags', 'matplotlib', 'distributed', 'ardrone_bridge', 'collab_uav_estimation'],
     zip_safe=False,
     maintainer='collab_uav maintainers',
     maintainer_email='maintainers@collab-uav.invalid',

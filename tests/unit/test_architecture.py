@@ -24,13 +24,14 @@ BLOCKED = ['rclpy', 'std_msgs', 'geometry_msgs', 'sensor_msgs', 'nav_msgs', 'dia
 ROSDEP_TO_PIP = {
     'python3-numpy': 'numpy', 'python3-scipy': 'scipy', 'python3-control': 'control',
     'python3-yaml': 'pyyaml', 'python3-opencv': 'opencv-python-headless',
-    'python3-matplotlib': 'matplotlib', 'python3-av': 'av', 'python3-rosbags-pip': 'rosbags',
+    'python3-matplotlib': 'matplotlib', 'python3-av': 'av', 'python3-distributed': 'distributed', 'python3-rosbags-pip': 'rosbags',
 }
 # import name → dependency key (rosdep key or ROS package) that provides it.
 IMPORT_TO_DEP = {
     'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'control': 'python3-control',
     'yaml': 'python3-yaml', 'cv2': 'python3-opencv', 'matplotlib': 'python3-matplotlib',
     'av': 'python3-av', 'rosbags': 'python3-rosbags-pip', 'rclpy': 'rclpy',
+    'distributed': 'python3-distributed',
 }
 STDLIB = set(sys.stdlib_module_names)
 

@@ -680,6 +680,7 @@ def fly_dask(todo: list[RunSpec], out: Path, scheduler: str, progress: ProgressL
         threads = sum(client.nthreads().values()) or 1
         progress.parallel = threads
         progress.running = min(len(todo), threads)
+        progress.show(force=True)
         for future in as_completed(futures):
             spec = by_key[future.key]
             try:
