@@ -663,16 +663,16 @@ def fly_dask(todo: list[RunSpec], out: Path, scheduler: str, progress: ProgressL
         from distributed import Client, as_completed
     except ImportError:
         raise SweepError('--scheduler needs Dask distributed (pip install distributed)') from None
-    token = secrets.token_hex(16)
-    (out / '.sweep-token').write_text(token)
-    sweep_id = secrets.token_hex(6)
-    records = []
     try:
         client = Client(scheduler, timeout='30s')
     except (OSError, TimeoutError) as err:
         raise SweepError(f'cannot reach the Dask scheduler at {scheduler}: {err}') from None
+    token = secrets.token_hex(16)  # a worker that reads it back sees this DIR
+    sweep_id = secrets.token_hex(6)
+    records = []
     futures = []
     try:
+        (out / '.sweep-token').write_text(token)
         futures = [client.submit(fly_on_worker, spec_to_dict(spec), str(out.resolve()), token,
                                  sweep_id, domains, key=f'collab-uav-sweep-{sweep_id}-{spec.name}',
                                  pure=False, retries=0) for spec in todo]
