@@ -14,7 +14,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from collab_uav_sim.tools.sweep import run_finished
 
 pytestmark = pytest.mark.graph
@@ -101,9 +100,12 @@ def test_each_run_metrics_are_byte_identical_to_its_seed_flown_alone(local_sweep
         (run_dir(out, '2') / 'metrics.json').read_bytes()
 
 
+SWEEP_FILES = ('summary.json', 'summary.md', 'summary.png', 'sweep.json')  # rewritten each call
+
+
 def _snapshot(out: Path) -> dict[str, tuple[int, bytes]]:
     return {str(p.relative_to(out)): (p.stat().st_mtime_ns, p.read_bytes())
-            for p in out.rglob('*') if p.is_file() and p.name not in ('summary.json', 'summary.md', 'summary.png', 'sweep.json')}
+            for p in out.rglob('*') if p.is_file() and p.name not in SWEEP_FILES}
 
 
 def test_a_second_call_flies_nothing_and_keeps_every_file(local_sweep):

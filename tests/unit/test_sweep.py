@@ -3,6 +3,7 @@ statistics and the domain allocator (issue 15, "Sweeps")."""
 from __future__ import annotations
 
 import json
+import shutil
 import socket
 import subprocess
 import sys
@@ -11,7 +12,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-
 from collab_uav_sim.tools import sweep
 from collab_uav_sim.tools.sweep import SweepError
 
@@ -89,8 +89,7 @@ def test_plan_is_the_grid_times_the_seeds_with_derived_scenarios():
     plan = sweep.make_plan('step_x', [1, 2], [('duration_s', [3, 4]),
                                               ('initial.height_m', [1.2])])
     assert [r.name for r in plan] == [
-        'duration_s=3,initial.height_m=1.2/seed-0001', 'duration_s=3,initial.height_m=1.2/seed-0002',
-        'duration_s=4,initial.height_m=1.2/seed-0001', 'duration_s=4,initial.height_m=1.2/seed-0002']
+        f'duration_s={d},initial.height_m=1.2/seed-000{s}' for d in (3, 4) for s in (1, 2)]
     derived = yaml.safe_load(plan[2].scenario_yaml)
     assert derived['duration_s'] == 4 and derived['initial']['height_m'] == 1.2
     assert derived['paper']['table'] == 5  # the rest of step_x as it was
@@ -126,7 +125,7 @@ def _write_run(out: Path, name: str, metrics: dict, status: int = 0) -> None:
 def test_summary_is_median_and_5_95_interval_per_point(tmp_path):
     plan = sweep.make_plan('step_x', [1, 2, 3, 4, 5], [('duration_s', [3, 4])])
     values = [0.10, 0.30, 0.20, 0.50, None]
-    for spec, v in zip(plan[:5], values):
+    for spec, v in zip(plan[:5], values, strict=True):
         _write_run(tmp_path, spec.name, {'relative': {'x': {'max_error_m': v, 'ok': True}},
                                          'paper_table': 5, 'scenario': 'step_x'})
     for spec in plan[5:]:
@@ -213,3 +212,13 @@ def test_run_files_travel_without_the_bag(tmp_path):
     assert sorted(files) == ['logs/simulator.log', 'metrics.json']
     sweep.write_run_files(tmp_path / 'client' / 'seed-0001', files)
     assert (tmp_path / 'client' / 'seed-0001' / 'metrics.json').read_bytes() == b'{"a": 1}\n'
+
+
+def test_a_scenario_file_travels_with_each_run(tmp_path):
+    own = tmp_path / 'my_step.yaml'
+    from collab_uav_sim.scenario import scenario_path
+    shutil.copy(scenario_path('step_x'), own)
+    (spec,) = sweep.make_plan(str(own), [4], [])
+    assert spec.scenario_yaml == own.read_text() and spec.stem == 'my_step'
+    arg = sweep.prepare_run_dir(spec, tmp_path / 'run')
+    assert Path(arg) == tmp_path / 'run' / 'my_step.yaml'

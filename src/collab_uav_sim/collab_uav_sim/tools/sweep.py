@@ -4,15 +4,16 @@
 ``collab-uav mission`` subprocess per (parameter point, seed) into its own run folder under DIR
 (``DIR/seed-0001`` or ``DIR/<key=value,...>/seed-0001``: mission.json and metrics.json as a single
 mission writes them, plus the derived scenario YAML when ``--set`` changed it), then writes
-``DIR/summary.json``, ``summary.md`` and ``summary.png``: every figure of metrics.json as median and
-5-95 % interval per parameter point. A run that fails is reported, not fatal; a second call
-resumes (a run with metrics.json and status 0 in mission.json is not flown again); Ctrl-C stops the
-missions in flight (their folders stay unfinished) and leaves every finished run intact (status 130).
+``DIR/summary.json``, ``summary.md`` and ``summary.png``: every figure of metrics.json as median
+and 5-95 % interval per parameter point. A run that fails is reported, not fatal; a second call
+resumes (a run with metrics.json and status 0 in mission.json is not flown again); Ctrl-C stops
+the missions in flight (their folders stay unfinished) and leaves every finished run intact
+(status 130).
 
 Domains come from :class:`DomainAllocator`: one lock file per id on this host, and an id whose DDS
-ports are bound by anyone is skipped, so two sweeps (or a sweep and a hand-started graph) never share
-one. ``--scheduler ADDRESS`` sends each mission to a Dask distributed worker instead of the local
-pool; each worker flies on its own host (LOCALHOST discovery) with its own allocator.
+ports are bound by anyone is skipped, so two sweeps (or a sweep and a hand-started graph) never
+share one. ``--scheduler ADDRESS`` sends each mission to a Dask distributed worker instead of the
+local pool; each worker flies on its own host (LOCALHOST discovery) with its own allocator.
 """
 from __future__ import annotations
 
@@ -100,8 +101,8 @@ def _split_top_level(text: str) -> list[str]:
 
 
 def parse_set(text: str) -> tuple[str, list[Any]]:
-    """``key=value`` or ``key=a,b,c`` (a grid): the dotted key and its values, each parsed as YAML
-    (``3`` is an int, ``0.5`` a float, ``true`` a bool, ``[3.0,0,0]`` a list, anything else text)."""
+    """``key=value`` or ``key=a,b,c`` (a grid): the dotted key and its values, each parsed as
+    YAML (``3`` an int, ``0.5`` a float, ``true`` a bool, ``[3.0,0,0]`` a list, else text)."""
     import yaml
     key, eq, values = text.partition('=')
     key = key.strip()
@@ -168,7 +169,8 @@ def check_key(key: str, data: dict[str, Any]) -> None:
             raise SweepError(f'--set {key}: {why}')
     elif top == 'initial':
         if len(rest) != 1 or rest[0] not in INITIAL_KEYS:
-            raise SweepError(f'--set {key}: unknown key (initial.{"|".join(sorted(INITIAL_KEYS))})')
+            raise SweepError(f'--set {key}: unknown key '
+                             f'(initial.{"|".join(sorted(INITIAL_KEYS))})')
     elif top in ('references', 'relative_references'):
         items = data.get(top) if isinstance(data.get(top), list) else []
         if not rest:
@@ -203,7 +205,7 @@ def apply_override(data: dict[str, Any], key: str, value: Any) -> None:
         uavs.append({'name': parts[2], parts[3]: value})  # merged by name into sim.yaml's
         return
     node: Any = data
-    for i, part in enumerate(parts[:-1]):
+    for part in parts[:-1]:
         if isinstance(node, list):
             node = node[int(part)]
             continue
@@ -233,7 +235,6 @@ class RunSpec:
     scenario_yaml: str | None  # the derived scenario (written as RUN/<stem>.yaml) otherwise
     stem: str                 # the scenario's name (metrics.json carries it)
     duration_s: float | None
-    extra: tuple[str, ...] = ()
 
 
 def _label(value: Any) -> str:
@@ -253,8 +254,9 @@ def make_plan(scenario: str, seeds: list[int], sets: list[tuple[str, list[Any]]]
     Keys are checked here, before anything starts; values are checked by each run's mission
     (a bad one fails that run, reported in the summary)."""
     import yaml
+    from collab_uav_common.config import config_dir, load_yaml
     from collab_uav_common.errors import ConfigError
-    from collab_uav_common.config import load_yaml
+
     from collab_uav_sim.scenario import scenario_path
     try:
         path = scenario_path(scenario)
@@ -268,11 +270,15 @@ def make_plan(scenario: str, seeds: list[int], sets: list[tuple[str, list[Any]]]
         raise SweepError('--set: a key is given twice (give one key=a,b,c)')
     for key in keys:
         check_key(key, data)
+    # A scenario given as a file travels with each run (a Dask worker may not see the file).
+    named = path.parent.resolve() == (config_dir() / 'scenarios').resolve()
     runs = []
     for values in itertools.product(*[v for _, v in sets]):
-        parameters = tuple(zip(keys, values))
+        parameters = tuple(zip(keys, values, strict=True))
         derived = None
-        if parameters:
+        if not parameters and not named:
+            derived = path.read_text()
+        elif parameters:
             doc = copy.deepcopy(data)
             for key, value in parameters:
                 apply_override(doc, key, value)
@@ -294,7 +300,6 @@ def spec_to_dict(spec: RunSpec) -> dict[str, Any]:
 def spec_from_dict(data: dict[str, Any]) -> RunSpec:
     data = dict(data)
     data['parameters'] = tuple(tuple(p) for p in data['parameters'])
-    data['extra'] = tuple(data.get('extra', ()))
     return RunSpec(**data)
 
 
@@ -404,10 +409,14 @@ def prepare_run_dir(spec: RunSpec, run_dir: Path) -> str:
 
 
 def mission_command(spec: RunSpec, scenario_arg: str, run_dir: Path, domain: int) -> list[str]:
-    from collab_uav_sim.bringup import executable
-    command = [*executable('collab-uav'), 'mission', '--scenario', scenario_arg,
+    from collab_uav_sim.bringup import GraphError, executable
+    try:
+        collab_uav = executable('collab-uav')
+    except GraphError as err:
+        raise SweepError(str(err)) from None
+    command = [*collab_uav, 'mission', '--scenario', scenario_arg,
                '--seed', str(spec.seed), '--out', str(run_dir), '--domain-id', str(domain),
-               '--quiet', '--no-plots', *spec.extra]
+               '--quiet', '--no-plots']
     if spec.duration_s is not None:
         command += ['--duration', repr(float(spec.duration_s))]
     return command
@@ -676,7 +685,7 @@ def fly_dask(todo: list[RunSpec], out: Path, scheduler: str, progress: ProgressL
         futures = [client.submit(fly_on_worker, spec_to_dict(spec), str(out.resolve()), token,
                                  sweep_id, domains, key=f'collab-uav-sweep-{sweep_id}-{spec.name}',
                                  pure=False, retries=0) for spec in todo]
-        by_key = {f.key: spec for f, spec in zip(futures, todo)}
+        by_key = {f.key: spec for f, spec in zip(futures, todo, strict=True)}
         threads = sum(client.nthreads().values()) or 1
         progress.parallel = threads
         progress.running = min(len(todo), threads)
@@ -874,12 +883,12 @@ def summary_plot(summary: dict[str, Any], out: Path, plan: list[RunSpec]) -> Pat
     rows = max(1, math.ceil(len(shown) / cols))
     fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 2.8 * rows), squeeze=False)
     rng = np.random.default_rng(0)  # fixed jitter: the same picture for the same runs
-    for ax, name in zip(axes.flat, shown):
+    for ax, name in zip(axes.flat, shown, strict=False):
         data = [values.get((i, name), []) for i in range(len(labels))]
         positions = [i + 1 for i, d in enumerate(data) if d]
         ax.boxplot([d for d in data if d], positions=positions, widths=0.5, whis=(5, 95),
                    showfliers=False)
-        for pos, d in zip(positions, [d for d in data if d]):
+        for pos, d in zip(positions, [d for d in data if d], strict=True):
             ax.plot(pos + rng.uniform(-0.12, 0.12, len(d)), d, '.', color='tab:blue',
                     alpha=0.6, ms=4)
         tables = {p.get('paper_table') for p in summary['points']} - {None}
@@ -969,10 +978,13 @@ def run(argv: list[str]) -> int:
     else:
         from datetime import datetime, timezone
         out = Path('runs') / f'sweep-{stem}-{datetime.now(timezone.utc):%Y%m%dT%H%M%SZ}'
-    out.mkdir(parents=True, exist_ok=True)
-    (out / 'sweep.json').write_text(json.dumps({
-        'scenario': args.scenario, 'seeds': seeds, 'set': args.sets, 'duration_s': args.duration,
-        'runs': [spec.name for spec in plan]}, indent=2) + '\n')
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / 'sweep.json').write_text(json.dumps({
+            'scenario': args.scenario, 'seeds': seeds, 'set': args.sets,
+            'duration_s': args.duration, 'runs': [spec.name for spec in plan]}, indent=2) + '\n')
+    except OSError as err:
+        return _error(f'cannot write to {out}: {err}')
     todo = [spec for spec in plan if not run_finished(out / spec.name)]
     parallel = args.jobs
     where = f'Dask scheduler {args.scheduler}' if args.scheduler else f'{args.jobs} at a time'
@@ -994,7 +1006,7 @@ def run(argv: list[str]) -> int:
         print(f'{PROG}: interrupted: finished runs kept in {out}; run the same command again '
               'to fly the rest', file=sys.stderr)
         return 130
-    except SweepError as err:
+    except (SweepError, OSError) as err:
         progress.close()
         print(f'{PROG}: error: {err}', file=sys.stderr)
         return 1
