@@ -854,8 +854,9 @@ PLOT_FIGURES = [f'relative.{a}.{n}' for n in ('settling_time_s', 'max_error_m', 
 
 
 def summary_plot(summary: dict[str, Any], out: Path, plan: list[RunSpec]) -> Path:
-    """summary.png: per figure, the distribution over seeds of each parameter point (box and
-    runs), the paper's number as a dashed line."""
+    """summary.png: per figure, the distribution over seeds of each parameter point (box of the
+    quartiles and median, whiskers at 5 and 95 %, one dot per run), the paper's number as a
+    dashed line."""
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
@@ -902,8 +903,8 @@ def summary_plot(summary: dict[str, Any], out: Path, plan: list[RunSpec]) -> Pat
         ax.grid(alpha=0.3)
     for ax in list(axes.flat)[len(shown):]:
         ax.axis('off')
-    fig.suptitle(f'{summary["scenario"]}: {summary["finished"]} runs, median box with '
-                 '5-95 % whiskers', fontsize=11)
+    fig.suptitle(f'{summary["scenario"]}: {summary["finished"]} runs; box: quartiles and '
+                 'median, whiskers: 5-95 %, dots: runs', fontsize=11)
     fig.tight_layout()
     path = out / 'summary.png'
     fig.savefig(path, dpi=80)
