@@ -12,7 +12,7 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
     ],
-    install_requires=['collab_uav_common', 'collab_uav_control', 'collab_uav_estimation', 'collab_uav_sim', 'collab_uav_emulator', 'ardrone_bridge', 'numpy', 'pyyaml', 'matplotlib', 'rosbags'],
+    install_requires=['collab_uav_common', 'collab_uav_control', 'collab_uav_estimation', 'collab_uav_sim', 'collab_uav_emulator', 'ardrone_bridge', 'numpy', 'pyyaml', 'matplotlib', 'rosbags', 'distributed'],
     zip_safe=False,
     maintainer='collab_uav maintainers',
     maintainer_email='maintainers@collab-uav.invalid',

@@ -56,6 +56,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--quiet', action='store_true', help='no progress line')
     parser.add_argument('--no-report', action='store_true',
                         help='do not compute the report (metrics.json, report.md, plots)')
+    parser.add_argument('--no-plots', action='store_true',
+                        help='report without its plots (metrics.json and report.md only)')
     return parser
 
 
@@ -241,7 +243,7 @@ def run(argv: list[str]) -> int:
             from collab_uav_tools.bag_reader import BagError
             from collab_uav_tools.report import ReportError, markdown_report, report_bag
             try:
-                metrics = report_bag(bag, out)
+                metrics = report_bag(bag, out, plots=not args.no_plots)
                 print(markdown_report(metrics, str(bag)))
                 print(f'report: {out / "report.md"}, {out / "metrics.json"}, '
                       f'{out / "positions.png"}', file=sys.stderr)
