@@ -2,8 +2,9 @@
 
 Case #2: with no upstream traffic, the gap between AT packets reaching the drone is ≤ 40 ms at
 p99 and ≤ 100 ms at max over 60 s. ``run()`` starts the emulated rear drone in this process
-(:mod:`collab_uav_emulator.emulator`: the simulator on the wall clock, the drone's sockets on a
-loopback address, kernel receive timestamps on its AT socket) and the real ``ardrone_bridge``
+(:mod:`collab_uav_emulator.runner`: the simulator on the wall clock;
+:mod:`collab_uav_emulator.wire`: the drone's sockets on a loopback address, kernel receive
+timestamps on its AT socket) and the real ``ardrone_bridge``
 executable against it (no video, no ``cmd_vel``, no take-off: idle on the ground, sending
 REF + PCMD every 30 ms), waits for the configuration handshake, then measures the gaps between
 the AT datagrams the drone receives for ``seconds``. A benchmark, not a test: the numbers depend
@@ -94,12 +95,9 @@ def run(seconds: float = 60.0, drone_ip: str = '127.0.0.63', domain_id: int | No
         KeepaliveBenchError: the bridge exited or the handshake did not finish in time.
     """
     from ardrone_bridge.at_commands import Comwdg
-    from collab_uav_emulator.emulator import (
-        EmulatedDrone,
-        EmulatorDroneConfig,
-        EmulatorRunner,
-        EmulatorWire,
-    )
+    from collab_uav_emulator.drone import EmulatedDrone, EmulatorDroneConfig
+    from collab_uav_emulator.runner import EmulatorRunner
+    from collab_uav_emulator.wire import EmulatorWire
 
     if domain_id is None:
         domain_id = int(os.environ.get('ROS_DOMAIN_ID', '96'))

@@ -1,8 +1,9 @@
 """The AR.Drone bridge against the emulated drone over loopback UDP/TCP (issue 5).
 
-The emulator runs in the test process (pure: :mod:`collab_uav_emulator.emulator`) and records every AT
-command it receives with a steady-clock timestamp; the bridge is the real ``ardrone_bridge``
-executable on a private DDS domain. Loopback addresses 127.0.0.x only.
+The emulator runs in the test process (no rclpy: :mod:`collab_uav_emulator.drone` on
+:mod:`collab_uav_emulator.wire`) and records every AT command it receives with a steady-clock
+timestamp; the bridge is the real ``ardrone_bridge`` executable on a private DDS domain. Loopback
+addresses 127.0.0.x only.
 """
 from __future__ import annotations
 
@@ -17,12 +18,9 @@ import numpy as np
 import pytest
 from ardrone_bridge.at_commands import Pcmd, Ref
 from ardrone_bridge.navdata import DroneState, NavdataPacket, encode_navdata
-from collab_uav_emulator.emulator import (
-    EmulatedDrone,
-    EmulatorDroneConfig,
-    EmulatorRunner,
-    EmulatorWire,
-)
+from collab_uav_emulator.drone import EmulatedDrone, EmulatorDroneConfig
+from collab_uav_emulator.runner import EmulatorRunner
+from collab_uav_emulator.wire import EmulatorWire
 from collab_uav_emulator.rig import bridge_env as env_for
 from collab_uav_emulator.rig import one_uav_sim, wait_for
 from collab_uav_emulator.rig import stop_process as stop

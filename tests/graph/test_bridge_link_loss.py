@@ -1,6 +1,6 @@
 """Reliability case #19: WiFi or navdata loss to a flying drone, bridge against the emulated drone.
 
-The emulated drone runs in this process (:mod:`collab_uav_emulator.emulator`); the bridge is the real
+The emulated drone runs in this process (:mod:`collab_uav_emulator.drone`); the bridge is the real
 ``ardrone_bridge`` executable on a private DDS domain. The test plays the controller (fresh
 ``cmd_vel`` at 20 Hz, so the bridge's own 2 s command watchdog never lands: only the navdata side
 is cut) and cuts the link with the emulator's hooks: :meth:`EmulatedDrone.pause_navdata` (no
@@ -37,8 +37,10 @@ import numpy as np
 import pytest
 
 from ardrone_bridge.at_commands import Comwdg, Config, Ref
-from collab_uav_emulator.emulator import (EmulatedDrone, EmulatorDroneConfig, EmulatorError,
-                                     EmulatorRunner, EmulatorWire, LinkFault)
+from collab_uav_emulator.drone import EmulatedDrone, EmulatorDroneConfig, LinkFault
+from collab_uav_emulator.errors import EmulatorError
+from collab_uav_emulator.runner import EmulatorRunner
+from collab_uav_emulator.wire import EmulatorWire
 from collab_uav_emulator.rig import (bridge_env as env_for, one_uav_sim,
                                           stop_process as stop, wait_for)
 

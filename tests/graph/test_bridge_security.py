@@ -1,6 +1,6 @@
 """Reliability case #23: a third party makes the drone do what the bridge did not command.
 
-The emulated drone (in this process, :mod:`collab_uav_emulator.emulator`) takes a command the bridge
+The emulated drone (in this process, :mod:`collab_uav_emulator.drone`) takes a command the bridge
 did not send (:meth:`EmulatedDrone.inject_third_party`, a SkyJack-style ``AT*REF=1,...``); the
 real ``ardrone_bridge`` executable must publish ``/diagnostics`` level ERROR, message
 ``SECURITY: ...``, ``security_alarm`` True, within 200 ms of the first navdata packet that shows
@@ -23,8 +23,10 @@ import pytest
 from ardrone_bridge.at_commands import Pcmd
 from ardrone_bridge.link import LinkConfig, LinkCore
 from ardrone_bridge.navdata import ControlState
-from collab_uav_emulator.emulator import (EmulatedDrone, EmulatorDroneConfig, EmulatorError,
-                                     EmulatorRunner, EmulatorWire)
+from collab_uav_emulator.drone import EmulatedDrone, EmulatorDroneConfig
+from collab_uav_emulator.errors import EmulatorError
+from collab_uav_emulator.runner import EmulatorRunner
+from collab_uav_emulator.wire import EmulatorWire
 from collab_uav_emulator.rig import (bridge_env as env_for, one_uav_sim,
                                           stop_process as stop, wait_for)
 

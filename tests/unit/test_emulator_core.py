@@ -1,4 +1,4 @@
-"""The drone side of the AR.Drone protocol (collab_uav_emulator.emulator.EmulatedDrone), fake time."""
+"""The drone side of the AR.Drone protocol (collab_uav_emulator.drone.EmulatedDrone), fake time."""
 from __future__ import annotations
 
 import math
@@ -11,8 +11,10 @@ from ardrone_bridge.at_commands import (AtEncoder, Comwdg, Config, Ctrl, Pcmd, R
                                         encode_command)
 from ardrone_bridge.navdata import (AltitudeOption, ControlState, DemoOption, PhysMeasuresOption,
                                     VisionDetectOption, decode_navdata)
-from collab_uav_emulator.emulator import (HOVERING_LOST_COM, EmulatedDrone, EmulatorDroneConfig,
-                                     EmulatorError, EmulatorRunner, FaultConfig, FaultInjector)
+from collab_uav_emulator.drone import HOVERING_LOST_COM, EmulatedDrone, EmulatorDroneConfig
+from collab_uav_emulator.errors import EmulatorError
+from collab_uav_emulator.faults import FaultConfig, FaultInjector
+from collab_uav_emulator.runner import EmulatorRunner
 
 CLIENT = ('127.0.0.1', 40000)
 
@@ -283,7 +285,7 @@ def test_video_port_streams_pave_h264_baseline_starting_at_an_idr_every_15_frame
 
     from ardrone_bridge.pave import FRAME_TYPE_IDR, PaveStreamParser
     from collab_uav_sim.camera_render import CameraRenderer
-    from collab_uav_emulator.emulator import EmulatorPorts, EmulatorWire
+    from collab_uav_emulator.wire import EmulatorPorts, EmulatorWire
     from collab_uav_sim.sim_setup import build_simulation
     sim, _ = build_simulation(None, '', 0)
     rear = EmulatedDrone(EmulatorDroneConfig('rear', ip='127.0.0.28'))

@@ -1,7 +1,8 @@
 """``ardrone_emulator``: one or two emulated AR.Drone 2.0 on loopback addresses, one simulation.
 
 Each drone of ``drone_ips`` speaks the drone side of the protocol on its own address (UDP 5554
-navdata, UDP 5556 AT commands, TCP 5555 PaVE H.264 video; :mod:`collab_uav_emulator.emulator`) and
+navdata, UDP 5556 AT commands, TCP 5555 PaVE H.264 video; :mod:`collab_uav_emulator.drone` over
+:mod:`collab_uav_emulator.wire`, driven by :mod:`collab_uav_emulator.runner`) and
 flies the simulated UAV of the same position in ``vehicles``. Every UAV lives in ONE
 :class:`~collab_uav_sim.simulation.Simulation` (the load couples them), stepped in real time on the
 wall clock. A UAV without an emulated drone gets zero commands.
@@ -15,7 +16,7 @@ interface is published by the bridges, not here.
 
 ``third_party`` schedules commands the bridges did not send (reliability case #23):
 ``'<vehicle>:<kind>@<sim time s>[/<hold s>]'``, e.g. ``'rear:takeoff@4.0/1.5'`` or
-``'front:emergency@6.0'``; kinds of :data:`~collab_uav_emulator.emulator.THIRD_PARTY_KINDS`.
+``'front:emergency@6.0'``; kinds of :data:`~collab_uav_emulator.drone.THIRD_PARTY_KINDS`.
 """
 from __future__ import annotations
 
@@ -37,17 +38,11 @@ from geometry_msgs.msg import PoseStamped, TwistStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
-from collab_uav_emulator.emulator import (
-    THIRD_PARTY_KINDS,
-    EmulatedDrone,
-    EmulatorDroneConfig,
-    EmulatorError,
-    EmulatorPorts,
-    EmulatorRunner,
-    EmulatorWire,
-    FaultConfig,
-    TruthRecord,
-)
+from collab_uav_emulator.drone import THIRD_PARTY_KINDS, EmulatedDrone, EmulatorDroneConfig
+from collab_uav_emulator.errors import EmulatorError
+from collab_uav_emulator.faults import FaultConfig
+from collab_uav_emulator.runner import EmulatorRunner, TruthRecord
+from collab_uav_emulator.wire import EmulatorPorts, EmulatorWire
 from collab_uav_sim import sim_messages as sm
 
 

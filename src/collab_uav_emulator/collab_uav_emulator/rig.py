@@ -1,8 +1,9 @@
 """A real ``ardrone_bridge`` process against an emulated drone on loopback: the pieces that the
 bridge's graph tests and the keep-alive benchmark share.
 
-The emulated drone (collab_uav_emulator.emulator) runs in the caller's process and records every AT
-command with its steady-clock time, so timing criteria become assertions on its records; the
+The emulated drone (collab_uav_emulator.drone, on collab_uav_emulator.wire, driven by
+collab_uav_emulator.runner) runs in the caller's process and records every AT command with its
+steady-clock time, so timing criteria become assertions on its records; the
 bridge is the executable a user runs, started as a separate process on a private DDS domain.
 No rclpy here.
 """

@@ -1,4 +1,5 @@
-"""The drone side of the AR.Drone 2.0 protocol, for one emulated drone (pure: no rclpy, no sockets).
+"""The drone side of the AR.Drone 2.0 protocol, for one emulated drone: a state machine driven by
+explicit time (pure).
 
 :class:`EmulatedDrone` is what a real AR.Drone 2.0 does with the datagrams it receives, as far as
 the reference describes it (``/work/shared/reference/ardrone_protocol.md`` §2–§3, §8):
@@ -7,11 +8,11 @@ the reference describes it (``/work/shared/reference/ardrone_protocol.md`` §2�
   commands ignored, sequence numbers accepted when greater than the last, equal to 1, or after
   more than 2 s of silence (:class:`~ardrone_bridge.at_commands.AtSequenceFilter`).
 * REF: bit 9 is the take-off level (take off on 0 → 1 while landed, land on 1 → 0 while
-  airborne); bit 8's rising edge toggles emergency (on the ground: the simulator's reset; in the air:
-  the motors would be cut — the emulator lands and reports the emergency bit, it does not drop the
-  UAV). PCMD / PCMD_MAG: the motion command (flag 0 = hover). CONFIG: stored, sets the ACK bit 6;
-  ``general:navdata_demo`` leaves bootstrap; ``control:*`` limits rescale the commands.
-  CTRL 5 clears bit 6; COMWDG clears bit 30.
+  airborne); bit 8's rising edge toggles emergency (on the ground: the simulator's reset; in the
+  air: the motors would be cut — the emulator lands and reports the emergency bit, it does not
+  drop the UAV). PCMD / PCMD_MAG: the motion command (flag 0 = hover). CONFIG: stored, sets the
+  ACK bit 6; ``general:navdata_demo`` leaves bootstrap; ``control:*`` limits rescale the
+  commands. CTRL 5 clears bit 6; COMWDG clears bit 30.
 * Watchdogs: no AT traffic for 50 ms → state bit 30 (COM_WATCHDOG) until a COMWDG; no PCMD for
   250 ms while flying → hover (HOVERING / LOST_COM); no traffic for 2 s → COM_LOST (bit 13), land,
   sequence counter reset, navdata stream stopped until a new trigger.
@@ -34,24 +35,17 @@ The simulated measurements (REP 103, SI) enter through :meth:`EmulatedDrone.obse
 into the drone's units with the inverse functions of :mod:`ardrone_bridge.frames`, the module the
 bridge uses the other way, so the two sides cannot disagree.
 
-:class:`FaultInjector` applies seeded packet loss, delay, duplication and corruption to a stream.
-:class:`EmulatorWire` serves every drone's sockets (UDP 5554 and 5556, TCP 5555 on the drone's own
-loopback address; navdata sent from port 5554; kernel receive timestamps on the AT socket).
-:class:`EmulatorRunner` flies ONE :class:`~collab_uav_sim.simulation.Simulation` with the drones'
-commands on the wall clock and streams the camera vehicle's rendered front camera as PaVE-wrapped
-H.264 (libx264 Baseline, IDR with SPS/PPS every 15 frames).
-Sockets and threads, but no rclpy: ``emulator_node.py`` adds the ROS side.
+Pure: every method takes the time ``now`` [s, steady clock] from its caller. Imports numpy, the
+codecs of ``ardrone_bridge`` (``at_commands``, ``navdata``, ``frames``, ``errors``; they keep their
+own locks), :mod:`collab_uav_emulator.faults` and :mod:`collab_uav_emulator.errors`: no sockets,
+no threads, no clock of its own, no rclpy. Datagrams reach it through
+:class:`~collab_uav_emulator.wire.EmulatorWire`, the simulator through
+:class:`~collab_uav_emulator.runner.EmulatorRunner`.
 """
 from __future__ import annotations
 
 import collections
-import heapq
 import math
-import select
-import socket
-import threading
-import time
-from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -83,81 +77,16 @@ from ardrone_bridge.navdata import (
 )
 
 from ardrone_bridge import frames
+from collab_uav_emulator.errors import EmulatorError
+from collab_uav_emulator.faults import FaultConfig, FaultInjector
 
-__all__ = ['EmulatorError', 'FaultConfig', 'FaultInjector', 'DroneControl', 'EmulatorDroneConfig',
-           'EmulatedDrone', 'AtRecord', 'NavdataStateRecord', 'ThirdPartyInjection',
-           'THIRD_PARTY_KINDS', 'LinkFault', 'EmulatorPorts', 'EmulatorWire', 'EmulatorRunner',
-           'TruthRecord']
+__all__ = ['HOVERING_LOST_COM', 'EmulatorDroneConfig', 'DroneControl', 'EmulatedDrone',
+           'AtRecord', 'NavdataStateRecord', 'ThirdPartyInjection', 'THIRD_PARTY_KINDS',
+           'LinkFault']
 
 # HOVERING minor state "LOST_COM" (control_states.h, reference §3.6).
 HOVERING_LOST_COM = 8
 _AIRBORNE = ('taking_off', 'hovering', 'flying', 'landing')
-
-
-class EmulatorError(ValueError):
-    """Invalid emulator setting (fault probabilities, rates, names)."""
-
-
-@dataclass(frozen=True)
-class FaultConfig:
-    """Seeded faults applied to one packet stream.
-
-    Args:
-        loss: probability of dropping a packet, [0, 1].
-        delay_s: extra latency of every packet [s] (>= 0).
-        duplicate: probability of sending a packet twice, [0, 1].
-        corrupt: probability of flipping one random byte of a packet, [0, 1].
-        seed: random seed of the stream.
-    """
-
-    loss: float = 0.0
-    delay_s: float = 0.0
-    duplicate: float = 0.0
-    corrupt: float = 0.0
-    seed: int = 0
-
-    def __post_init__(self) -> None:
-        for name in ('loss', 'duplicate', 'corrupt'):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and 0.0 <= value <= 1.0):
-                raise EmulatorError(f'fault {name}={value!r} must be a probability in [0, 1]')
-        if not (isinstance(self.delay_s, (int, float)) and 0.0 <= self.delay_s <= 10.0):
-            raise EmulatorError(f'fault delay_s={self.delay_s!r} must be in [0, 10] s')
-
-    @property
-    def active(self) -> bool:
-        return bool(self.loss or self.delay_s or self.duplicate or self.corrupt)
-
-
-class FaultInjector:
-    """Applies a :class:`FaultConfig` to packets: ``apply(data) -> [(delay_s, bytes), ...]``."""
-
-    def __init__(self, config: FaultConfig) -> None:
-        self.config = config
-        self.rng = np.random.default_rng(config.seed)
-        self.counts = {'lost': 0, 'duplicated': 0, 'corrupted': 0, 'passed': 0}
-
-    def apply(self, data: bytes) -> list[tuple[float, bytes]]:
-        """The copies of ``data`` to send and their delays [s] (empty when lost)."""
-        c = self.config
-        if not c.active:
-            self.counts['passed'] += 1
-            return [(0.0, data)]
-        if c.loss and self.rng.random() < c.loss:
-            self.counts['lost'] += 1
-            return []
-        if c.corrupt and data and self.rng.random() < c.corrupt:
-            buf = bytearray(data)
-            i = int(self.rng.integers(len(buf)))
-            buf[i] ^= 1 << int(self.rng.integers(8))
-            data = bytes(buf)
-            self.counts['corrupted'] += 1
-        out = [(c.delay_s, data)]
-        if c.duplicate and self.rng.random() < c.duplicate:
-            out.append((c.delay_s, data))
-            self.counts['duplicated'] += 1
-        self.counts['passed'] += 1
-        return out
 
 
 @dataclass(frozen=True)
@@ -672,409 +601,3 @@ class EmulatedDrone:
         # Peers read the word's bits as a float q and report 1 - q: q = 0 is a perfect link.
         out[26] = WifiOption(0)
         return out
-
-
-# ====================================================================== sockets and the simulator
-# Still no rclpy below: the node (emulator_node.py) only adds ROS publishers around these.
-
-
-@dataclass(frozen=True)
-class EmulatorPorts:
-    """The drone's ports (reference §1)."""
-
-    navdata: int = 5554
-    video: int = 5555
-    at: int = 5556
-
-
-class _Endpoint:
-    """The sockets of one emulated drone on its own address."""
-
-    def __init__(self, drone: EmulatedDrone, ports: EmulatorPorts) -> None:
-        ip = drone.config.ip
-        self.drone = drone
-        self.nav = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.at = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.video = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
-        self.video.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        self.video_clients: list[socket.socket] = []
-        self.video_needs_idr = False
-        try:
-            self.nav.bind((ip, ports.navdata))
-            self.at.bind((ip, ports.at))
-            self.video.bind((ip, ports.video))
-            self.video.listen(2)
-        except OSError as err:
-            self.close()
-            raise EmulatorError(f'{drone.config.name}: cannot bind {ip} ports '
-                                f'{ports.navdata}/{ports.at}/{ports.video}: {err}') from None
-        for s in (self.nav, self.at, self.video):
-            s.setblocking(False)
-        # Kernel receive timestamps on the AT socket: the record of command times must not
-        # include this process's own scheduling delays (reliability cases #1, #2).
-        self.kernel_stamps = False
-        option = getattr(socket, 'SO_TIMESTAMPNS', None)
-        if option is not None:
-            try:
-                self.at.setsockopt(socket.SOL_SOCKET, option, 1)
-                self.kernel_stamps = True
-            except OSError:
-                pass
-
-    def close(self) -> None:
-        for s in (self.nav, self.at, self.video, *self.video_clients):
-            try:
-                s.close()
-            except OSError:
-                pass
-        self.video_clients = []
-
-
-class EmulatorWire:
-    """UDP 5554/5556 and TCP 5555 of every emulated drone, served by one thread.
-
-    Args:
-        drones: the emulated drones (each binds its own ``config.ip``).
-        ports: the port numbers.
-        lock: lock shared with whoever calls the drones' :meth:`EmulatedDrone.control` /
-            :meth:`EmulatedDrone.observe` (the simulator thread).
-        clock: steady clock [s].
-    """
-
-    def __init__(self, drones: list[EmulatedDrone], ports: EmulatorPorts | None = None,
-                 lock: threading.Lock | None = None,
-                 clock: Callable[[], float] = time.monotonic) -> None:
-        ips = [d.config.ip for d in drones]
-        if len(set(ips)) != len(ips):
-            raise EmulatorError(f'two emulated drones share an address: {ips}')
-        self.ports = ports or EmulatorPorts()
-        self.lock = lock or threading.Lock()
-        self.clock = clock
-        self.endpoints: list[_Endpoint] = []
-        try:
-            for drone in drones:
-                self.endpoints.append(_Endpoint(drone, self.ports))
-        except EmulatorError:
-            self.close()
-            raise
-        #: while False, navdata triggers are read and dropped (the drones are "not powered
-        #: yet": a launcher holds them until the controllers are up)
-        self.answer_triggers = True
-        self.triggers_dropped = 0
-        self._delayed: list[tuple[float, int, int, bytes, tuple[str, int]]] = []
-        self._counter = 0
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
-        self.video_bytes_dropped = 0
-
-    def start(self) -> None:
-        self._thread = threading.Thread(target=self._loop, name='emulator-wire', daemon=True)
-        self._thread.start()
-
-    def stop(self) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=2.0)
-        self.close()
-
-    def close(self) -> None:
-        for endpoint in self.endpoints:
-            endpoint.close()
-
-    def send_video(self, index: int, frames_bytes: list[bytes], is_idr: bool) -> None:
-        """Write PaVE frames to the video clients of drone ``index`` (a client that cannot keep
-        up loses frames and waits for the next IDR, like a congested TCP stream)."""
-        endpoint = self.endpoints[index]
-        if endpoint.video_needs_idr and not is_idr:
-            return
-        endpoint.video_needs_idr = False
-        data = b''.join(frames_bytes)
-        for client in list(endpoint.video_clients):
-            try:
-                sent = client.send(data)
-                if sent < len(data):
-                    # a partial frame would corrupt the stream; send the rest blocking (short)
-                    client.settimeout(0.05)
-                    client.sendall(data[sent:])
-                    client.setblocking(False)
-            except (BlockingIOError, socket.timeout):
-                self.video_bytes_dropped += len(data)
-                endpoint.video_needs_idr = True
-                client.setblocking(False)
-            except OSError:
-                endpoint.video_clients.remove(client)
-                client.close()
-
-    def video_client_count(self, index: int) -> int:
-        return len(self.endpoints[index].video_clients)
-
-    def _loop(self) -> None:
-        readers = {}
-        for endpoint in self.endpoints:
-            readers[endpoint.nav] = (endpoint, 'nav')
-            readers[endpoint.at] = (endpoint, 'at')
-            readers[endpoint.video] = (endpoint, 'video')
-        while not self._stop.is_set():
-            try:
-                ready, _, _ = select.select(list(readers), [], [], self._select_timeout())
-            except (OSError, ValueError):
-                if self._stop.is_set():
-                    return
-                continue
-            now = self.clock()
-            for sock in ready:
-                endpoint, kind = readers[sock]
-                try:
-                    if kind == 'video':
-                        client, _ = sock.accept()
-                        client.setblocking(False)
-                        endpoint.video_clients.append(client)
-                        endpoint.video_needs_idr = True
-                        continue
-                    stamp = now
-                    if kind == 'at' and endpoint.kernel_stamps:
-                        data, ancillary, _, source = sock.recvmsg(65535, 64)
-                        stamp = self._kernel_time(ancillary, now)
-                    else:
-                        data, source = sock.recvfrom(65535)
-                except OSError:
-                    continue
-                if kind == 'nav' and not self.answer_triggers:
-                    self.triggers_dropped += 1
-                    continue
-                with self.lock:
-                    if kind == 'at':
-                        endpoint.drone.receive_at(data, stamp)
-                    else:
-                        endpoint.drone.receive_trigger(data, source, now)
-            self._send_navdata(now)
-
-    def _select_timeout(self) -> float:
-        """Sleep until the next navdata packet or delayed send is due (at most 10 ms)."""
-        now = self.clock()
-        due = [now + 0.01]
-        if self._delayed:
-            due.append(self._delayed[0][0])
-        with self.lock:
-            for endpoint in self.endpoints:
-                nxt = endpoint.drone._next_navdata_at
-                if endpoint.drone.client is not None and nxt is not None:
-                    due.append(nxt)
-        return min(max(min(due) - now, 0.0), 0.01)
-
-    def _kernel_time(self, ancillary, fallback: float) -> float:
-        """SCM_TIMESTAMPNS (CLOCK_REALTIME) → this wire's steady clock, or ``fallback``."""
-        import struct
-        for level, kind, data in ancillary:
-            if level == socket.SOL_SOCKET and len(data) >= 16:
-                sec, nsec = struct.unpack('qq', data[:16])
-                real = sec + nsec * 1e-9
-                # offset realtime → steady, measured now (stable over a run; bounded by now)
-                stamp = real + (self.clock() - time.time())
-                return min(stamp, fallback)
-        return fallback
-
-    def _send_navdata(self, now: float) -> None:
-        for i, endpoint in enumerate(self.endpoints):
-            with self.lock:
-                client = endpoint.drone.client
-                packets = endpoint.drone.navdata_due(now) if client is not None else []
-            for delay, data in packets:
-                if delay > 0:
-                    self._counter += 1
-                    heapq.heappush(self._delayed, (now + delay, self._counter, i, data, client))
-                else:
-                    self._sendto(endpoint, data, client)
-        while self._delayed and self._delayed[0][0] <= now:
-            _, _, i, data, client = heapq.heappop(self._delayed)
-            self._sendto(self.endpoints[i], data, client)
-
-    @staticmethod
-    def _sendto(endpoint: _Endpoint, data: bytes, client) -> None:
-        try:
-            endpoint.nav.sendto(data, client)  # from port 5554, as the drone (reference §1)
-        except OSError:
-            pass
-
-
-@dataclass(frozen=True)
-class TruthRecord:
-    """What the runner hands to its observer after each step (for ROS publishing)."""
-
-    time: float
-    truth: object
-    samples: list
-    flight_states: dict[str, str]
-
-
-class EmulatorRunner:
-    """One :class:`~collab_uav_sim.simulation.Simulation` flown by emulated drones on the wall clock.
-
-    The simulation is stepped one control period ahead of the wall clock (step k runs when the
-    wall clock reaches t_{k-1}) with the latest commands of the drones; every sensor sample is
-    handed to its drone when the wall clock reaches its stamp, so navdata shows each sample at
-    its own time (200 Hz IMU in full mode).
-
-    Args:
-        sim: the simulation (all its UAVs; those without an emulated drone get zero commands).
-        drones: the emulated drones (``config.name`` = a simulated UAV).
-        wire: the sockets (None: no network, for tests that call the drones directly).
-        on_step: called after each step with a :class:`TruthRecord` (simulator thread).
-        on_sample: called with each released sample (mocap for publishing) (simulator thread).
-        camera: optional ``(vehicle_name, renderer, rate_hz, seed)``: render that UAV's front
-            camera and stream it as PaVE H.264 on its video port.
-        start_condition: the simulation stays at t = 0 until this returns True (polled);
-            ``on_idle`` is called every ``idle_period_s`` meanwhile.
-        clock: steady clock [s].
-    """
-
-    def __init__(self, sim, drones: list[EmulatedDrone], wire: EmulatorWire | None = None,
-                 on_step: Callable[[TruthRecord], None] | None = None,
-                 on_sample: Callable[[object], None] | None = None,
-                 camera: tuple[str, object, float, int] | None = None,
-                 start_condition: Callable[[], bool] | None = None,
-                 on_idle: Callable[[], None] | None = None, idle_period_s: float = 0.25,
-                 clock: Callable[[], float] = time.monotonic) -> None:
-        self.start_condition = start_condition
-        self.on_idle = on_idle
-        self.idle_period_s = idle_period_s
-        self.sim = sim
-        self.drones = drones
-        self.by_name = {d.config.name: d for d in drones}
-        for name in self.by_name:
-            if name not in sim.names:
-                raise EmulatorError(f'{name!r} is not a simulated UAV ({", ".join(sim.names)})')
-        self.wire = wire
-        self.lock = wire.lock if wire is not None else threading.Lock()
-        self.on_step = on_step
-        self.on_sample = on_sample
-        self.clock = clock
-        self.commands = {n: np.zeros(4) for n in sim.names}
-        self._pending: list = []
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
-        self.t0: float | None = None
-        self.t_end: float | None = None
-        self.steps = 0
-        self.late_steps = 0
-        self.camera = None
-        if camera is not None:
-            from ardrone_bridge.video import PaveVideoEncoder
-            name, renderer, rate_hz, seed = camera
-            if name not in self.by_name:
-                raise EmulatorError(f'camera vehicle {name!r} has no emulated drone')
-            self.camera = {'name': name, 'renderer': renderer, 'period': 1.0 / float(rate_hz),
-                           'next': 0.0, 'rng': np.random.default_rng([int(seed), 7]),
-                           'encoder': PaveVideoEncoder(renderer.width, renderer.height,
-                                                       fps=max(1, int(round(rate_hz)))),
-                           'index': drones.index(self.by_name[name]), 'frames': 0}
-
-    def start(self) -> None:
-        if self.wire is not None:
-            self.wire.start()
-        self._thread = threading.Thread(target=self._loop, name='emulator-sim', daemon=True)
-        self._thread.start()
-
-    def stop(self) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=3.0)
-        if self.wire is not None:
-            self.wire.stop()
-
-    def sim_now(self) -> float:
-        """Wall time since the start mapped to sim time [s] (frozen once the runner stopped)."""
-        if self.t0 is None:
-            return 0.0
-        now = self.clock() - self.t0
-        return now if self.t_end is None else min(now, self.t_end)
-
-    def _loop(self) -> None:
-        while self.start_condition is not None and not self._stop.is_set():
-            if self.start_condition():
-                break
-            with self.lock:  # watchdogs and take-off/land requests still run on the ground
-                for name, drone in self.by_name.items():
-                    control = drone.control(self.clock(), self.sim.flight_state(name).value)
-                    if control.actions:
-                        self._pending_actions = getattr(self, '_pending_actions', [])
-                        self._pending_actions += [(name, a) for a in control.actions]
-            if self.on_idle is not None:
-                self.on_idle()
-            self._stop.wait(self.idle_period_s)
-        for name, action in getattr(self, '_pending_actions', []):
-            getattr(self.sim, action)(name)
-        self.t0 = self.clock()
-        ts = self.sim.config.physics.control_period
-        while not self._stop.is_set():
-            now_sim = self.sim_now()
-            self._release(now_sim)
-            if now_sim >= self.sim.time:  # time to compute the next period
-                if now_sim > self.sim.time + ts:
-                    self.late_steps += 1
-                self.step_once(self.clock())
-            self._render_camera(now_sim)
-            next_sample = self._pending[0].stamp if self._pending else math.inf
-            wake = min(self.sim.time, next_sample, self._camera_next())
-            self._stop.wait(min(max(wake - self.sim_now(), 0.0), 0.005))
-        self.t_end = self.sim.time
-
-    def step_once(self, now: float) -> TruthRecord:
-        """One control period: drones' watchdogs and commands in, physics, samples queued."""
-        with self.lock:
-            for name, drone in self.by_name.items():
-                control = drone.control(now, self.sim.flight_state(name).value)
-                for action in control.actions:
-                    getattr(self.sim, action)(name)
-                self.commands[name] = control.command
-        result = self.sim.step(self.commands)
-        self.steps += 1
-        self._pending.extend(result.samples)
-        self._pending.sort(key=lambda s: s.stamp)
-        states = {n: self.sim.flight_state(n).value for n in self.sim.names}
-        record = TruthRecord(result.time, result.truth, result.samples, states)
-        if self.on_step is not None:
-            self.on_step(record)
-        return record
-
-    def _release(self, now_sim: float) -> None:
-        released = []
-        while self._pending and self._pending[0].stamp <= now_sim:
-            released.append(self._pending.pop(0))
-        if not released:
-            return
-        with self.lock:
-            for sample in released:
-                drone = self.by_name.get(sample.uav)
-                if drone is not None and sample.sensor != 'mocap':
-                    drone.observe(sample.sensor, sample.data)
-        if self.on_sample is not None:
-            for sample in released:
-                self.on_sample(sample)
-
-    def _camera_next(self) -> float:
-        return self.camera['next'] if self.camera is not None else math.inf
-
-    def _render_camera(self, now_sim: float) -> None:
-        cam = self.camera
-        if cam is None or now_sim < cam['next'] or self.wire is None:
-            return
-        cam['next'] = max(cam['next'] + cam['period'], now_sim)
-        if self.wire.video_client_count(cam['index']) == 0:
-            return
-        from collab_uav_common.geometry import rotation_from_quaternion
-        truth = self.sim.truth()
-        names = list(self.sim.names)
-        rear = names.index(cam['name'])
-        front = names.index('front') if 'front' in names and names.index('front') != rear else (
-            1 - rear if len(names) > 1 else rear)
-        result = cam['renderer'].render_from_poses(
-            truth.uav_position[rear], rotation_from_quaternion(truth.uav_quaternion[rear]),
-            truth.uav_position[front], rotation_from_quaternion(truth.uav_quaternion[front]),
-            rng=cam['rng'])
-        frames_bytes = cam['encoder'].encode(result.image, int(round(now_sim * 1000.0)))
-        if not frames_bytes:
-            return
-        is_idr = frames_bytes[0][30] == 1  # PaVE frame_type at offset 30: 1 = IDR
-        cam['frames'] += len(frames_bytes)
-        self.wire.send_video(cam['index'], frames_bytes, is_idr)
