@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import ast
+import json
 import re
 import subprocess
 import sys
@@ -158,3 +159,59 @@ def test_package_xml_declares_what_the_code_imports(package):
         if dep not in declared:
             missing.append(f'{name} (needs <exec_depend>{dep}</exec_depend>)')
     assert not missing, f'{package} imports undeclared dependencies: {missing}'
+
+
+# The emulator's layers (docs/bridge.md): the packet faults and the drone's state machine are pure
+# (time passed in); only the wire opens sockets, only the wire and the runner start threads.
+EMULATOR_PURE = ['collab_uav_emulator.errors', 'collab_uav_emulator.faults',
+                 'collab_uav_emulator.drone']
+# Refused to every module on the way: nothing a pure layer pulls in may open a socket.
+EMULATOR_BLOCKED_ANYWHERE = ['socket', 'select', 'selectors', *BLOCKED]
+# Refused to the emulator's own modules only: ardrone_bridge's codecs keep a lock (threading).
+EMULATOR_BLOCKED_DIRECT = ['socket', 'select', 'selectors', 'threading', 'time', 'rclpy']
+
+
+def import_with_emulator_block(modules: list[str]) -> dict[str, str]:
+    """Import each of ``modules`` in a fresh interpreter with the emulator's block: the module →
+    its import error (absent when it imported)."""
+    script = (
+        'import builtins, importlib, json, sys\n'
+        f'ANYWHERE = {EMULATOR_BLOCKED_ANYWHERE!r}\n'
+        f'DIRECT = {EMULATOR_BLOCKED_DIRECT!r}\n'
+        'class Block:\n'
+        '    def find_spec(self, name, path=None, target=None):\n'
+        '        if name.split(".")[0] in ANYWHERE:\n'
+        '            raise ImportError(f"{name} is blocked")\n'
+        'sys.meta_path.insert(0, Block())\n'
+        'real_import = builtins.__import__\n'
+        'def guarded(name, globals=None, locals=None, fromlist=(), level=0):\n'
+        '    importer = (globals or {}).get("__name__") or ""\n'
+        '    if importer.startswith("collab_uav_emulator") and level == 0 \\\n'
+        '            and name.split(".")[0] in DIRECT:\n'
+        '        raise ImportError(f"{name} is blocked in {importer}")\n'
+        '    return real_import(name, globals, locals, fromlist, level)\n'
+        'builtins.__import__ = guarded\n'
+        'failed = {}\n'
+        f'for m in {modules!r}:\n'
+        '    try:\n'
+        '        importlib.import_module(m)\n'
+        '    except Exception as e:\n'
+        '        failed[m] = f"{type(e).__name__}: {e}"\n'
+        'print(json.dumps(failed))\n'
+    )
+    result = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True,
+                            timeout=120)
+    assert result.returncode == 0, result.stdout + result.stderr
+    return json.loads(result.stdout)
+
+
+def test_the_emulators_pure_layers_import_with_socket_threading_and_rclpy_blocked():
+    assert import_with_emulator_block(EMULATOR_PURE) == {}
+
+
+def test_the_emulator_block_catches_the_wire_and_the_runner():
+    """Negative control: the same block refuses the layers that open sockets and threads."""
+    failed = import_with_emulator_block(['collab_uav_emulator.wire',
+                                         'collab_uav_emulator.runner'])
+    assert set(failed) == {'collab_uav_emulator.wire', 'collab_uav_emulator.runner'}
+    assert all('is blocked' in error for error in failed.values()), failed
