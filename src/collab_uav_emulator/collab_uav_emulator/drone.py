@@ -35,7 +35,7 @@ The simulated measurements (REP 103, SI) enter through :meth:`EmulatedDrone.obse
 into the drone's units with the inverse functions of :mod:`ardrone_bridge.frames`, the module the
 bridge uses the other way, so the two sides cannot disagree.
 
-Pure: every method takes the time ``now`` [s, steady clock] from its caller. Imports numpy, the
+Pure: time is the ``now`` [s, steady clock] that its callers pass in. Imports numpy, the
 codecs of ``ardrone_bridge`` (``at_commands``, ``navdata``, ``frames``, ``errors``; they keep their
 own locks), :mod:`collab_uav_emulator.faults` and :mod:`collab_uav_emulator.errors`: no sockets,
 no threads, no clock of its own, no rclpy. Datagrams reach it through
