@@ -161,6 +161,26 @@ def test_ctrl_c_stops_the_graph_and_leaves_a_readable_bag(tmp_path, domain_id):
     assert len(bag['/sim/relative_pose']) > 10
     time.sleep(0.5)
     assert _processes_on_domain(domain_id) == [], 'processes left behind'
+    # The summary tells the sim time reached, not the 600 s asked for (issue 18).
+    import json
+    import re
+    summary = json.loads((out / 'mission.json').read_text())
+    assert summary['interrupted'] is True
+    t_bag, _, _ = pose_series(bag, '/sim/relative_pose', stamp='header')
+    reached = summary['sim_time_s']
+    assert 0.0 < reached <= t_bag[-1] + 0.1 and reached < 600.0
+    line = re.search(r'bag: .*\(sim ([0-9.]+) s of 600 s in ([0-9.]+) s wall, ([0-9.]+)x', stderr)
+    assert line, stderr[-2000:]
+    assert float(line.group(1)) == pytest.approx(reached, abs=0.01)
+    assert float(line.group(3)) == pytest.approx(reached / float(line.group(2)), rel=0.2,
+                                                 abs=0.15)
+    assert f'interrupted at sim time {reached:.2f} s of 600 s' in stderr
+    assert f'collab-uav report {out}' in stderr
+    # and what it says makes the report of what was flown
+    report = subprocess.run([CLI, 'report', str(out)], capture_output=True, text=True,
+                            timeout=120, env=env)
+    assert report.returncode == 0, report.stderr[-2000:]
+    assert (out / 'report.md').is_file()
 
 
 def test_a_killed_mission_takes_its_graph_with_it(tmp_path, domain_id):

@@ -132,6 +132,20 @@ class EmulatorConfig:
         return sorted(out)
 
 
+def scenario_json(scenario, seed: int, duration_s: float, control_period_s: float) -> str:
+    """``/sim/scenario`` of an emulated run: the simulator node's keys, mode ``realtime``."""
+    import json
+    sc = scenario
+    info = {'name': sc.name if sc else None, 'description': sc.description if sc else '',
+            'paper': sc.paper if sc else {}, 'seed': seed,
+            'duration_s': duration_s or (sc.duration_s if sc else 0.0), 'mode': 'realtime',
+            'front_state': sc.front_state if sc else None,
+            'relative_state': sc.relative_state if sc else None,
+            'relative_reference_m': list(sc.relative_reference_m) if sc else None,
+            'control_period_s': control_period_s, 'over_wire': True}
+    return json.dumps(info, sort_keys=True)
+
+
 class EmulatorNode(Node):
     """Thin adapter: :class:`EmulatorRunner` → truth, mocap, references and diagnostics."""
 
@@ -177,6 +191,12 @@ class EmulatorNode(Node):
                                                             qos.COMMAND)
         self.diag_pub = self.create_publisher(conversions.DiagnosticArray, '/diagnostics',
                                               qos.STATE)
+        # What the simulator says about its scenario (latched), so reports of over-the-wire
+        # runs name it and compare with the paper.
+        from std_msgs.msg import String
+        self.scenario_pub = self.create_publisher(String, '/sim/scenario', qos.LATCHED)
+        self.scenario_pub.publish(String(data=scenario_json(
+            self.scenario, seed, c.duration_s, self.sim_config.physics.control_period)))
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.clock_pub = None
         if c.clock == 'sim':

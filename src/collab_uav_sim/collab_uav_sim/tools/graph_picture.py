@@ -12,6 +12,7 @@ import argparse
 import sys
 import time
 from collections import defaultdict
+from pathlib import Path
 
 from collab_uav_sim.tools.common import OneLineParser, parse_or_report
 
@@ -107,7 +108,8 @@ def draw(graph: dict[str, dict[str, set[str]]], path: str) -> None:
 def run(argv: list[str]) -> int:
     parser = OneLineParser(prog='collab-uav graph', description=__doc__,
                            formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument('--out', default='node_graph.png', help='PNG to write')
+    parser.add_argument('--out', default='runs/node_graph.png',
+                        help='PNG to write (default runs/node_graph.png; runs/ is git-ignored)')
     parser.add_argument('--wait', type=float, default=3.0, metavar='S', help='discovery time')
     parser.add_argument('--all', action='store_true', help='include /rosout, /diagnostics, ...')
     args, status = parse_or_report(parser, argv)
@@ -117,6 +119,12 @@ def run(argv: list[str]) -> int:
     if not graph:
         print('collab-uav graph: error: no nodes found on this ROS domain', file=sys.stderr)
         return 1
+    try:
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        print(f'collab-uav graph: error: cannot create the folder of {args.out}: {err}',
+              file=sys.stderr)
+        return 2
     draw(graph, args.out)
     print(f'wrote {args.out}: {len(graph)} nodes')
     return 0

@@ -193,6 +193,10 @@ class Progress:
         else:
             print(line, file=sys.stderr, flush=True)
 
+    def flight_wall(self) -> float | None:
+        """Wall time since the first /clock [s] (None before it)."""
+        return None if self.started_wall is None else time.monotonic() - self.started_wall
+
     def done(self) -> bool:
         return self.complete or self.sim_time >= self.duration_s - 1e-6
 
@@ -273,12 +277,14 @@ def run(argv: list[str]) -> int:
                 raise GraphError(f'the simulation made no progress for {STALL_LIMIT_S:.0f} s '
                                  f'(sim time {progress.sim_time:.2f} s); see {out / "logs"}:\n'
                                  + graph.tail('simulator'))
-        progress.show(end='\n')
-        flight_wall = (time.monotonic() - progress.started_wall
-                       if progress.started_wall is not None else None)
+        if not args.quiet:
+            progress.show(end='\n')
+        flight_wall = progress.flight_wall()
         time.sleep(0.3)  # let the last messages reach the recorder
     except KeyboardInterrupt:
-        print('\ninterrupted: stopping the graph and closing the bag', file=sys.stderr)
+        flight_wall = progress.flight_wall()
+        print(f'\ninterrupted at sim time {progress.sim_time:.2f} s of {duration:g} s: stopping '
+              'the graph and closing the bag', file=sys.stderr)
         status = 130
     except GraphError as err:
         print(f'\ncollab-uav mission: error: {err}', file=sys.stderr)
@@ -290,8 +296,13 @@ def run(argv: list[str]) -> int:
     wall = time.monotonic() - wall_start
     bag = out / 'bag'
     if (bag / 'metadata.yaml').is_file():
-        print(f'bag: {bag}  ({wall:.1f} s wall, {duration / max(wall, 1e-9):.1f}x real time '
-              'including start-up)', file=sys.stderr)
+        # the sim time reached, not the scenario's duration: an interrupted run flew less
+        print(f'bag: {bag}  (sim {progress.sim_time:.2f} s of {duration:g} s in {wall:.1f} s '
+              f'wall, {progress.sim_time / max(wall, 1e-9):.1f}x real time including start-up)',
+              file=sys.stderr)
+        if not args.no_report and status == 130:
+            print(f'report: not made for an interrupted run; `collab-uav report {out}` makes '
+                  f'the report of the {progress.sim_time:.2f} s flown', file=sys.stderr)
         if not args.no_report and status == 0:
             from collab_uav_sim.report import ReportError, markdown_report, report_bag
             from collab_uav_sim.bag_reader import BagError
@@ -312,6 +323,7 @@ def run(argv: list[str]) -> int:
         'duration_s': duration, 'over_wire': bool(args.over_wire),
         'mode': 'realtime' if (args.realtime or args.over_wire) else scenario.mode,
         'status': status, 'exit_codes': codes, 'wall_s_total': round(wall, 3),
+        'interrupted': status == 130, 'sim_time_s': round(progress.sim_time, 3),
         # sim time over wall time from the first /clock to the end: the graph's speed
         'flight_wall_s': None if flight_wall is None else round(flight_wall, 3),
         'real_time_factor': (None if not flight_wall else

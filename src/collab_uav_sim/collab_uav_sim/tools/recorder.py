@@ -347,7 +347,7 @@ def _parser() -> argparse.ArgumentParser:
     parser = OneLineParser(prog='collab-uav record',
                            description='Record topics into a rosbag2 bag (MCAP) until Ctrl-C.')
     parser.add_argument('--out', '-o', help='bag directory to create (default: '
-                        'rosbag2_YYYY_MM_DD-HH_MM_SS)')
+                        'runs/rosbag2_YYYY_MM_DD-HH_MM_SS; runs/ is git-ignored)')
     parser.add_argument('--topics', nargs='+', metavar='TOPIC',
                         help='record only these topics (default: all)')
     parser.add_argument('--exclude', '-x', metavar='REGEX', help='do not record matching topics')
@@ -391,9 +391,14 @@ def run(argv: Sequence[str] | None = None) -> int:
     args, status = parse_or_report(parser, sys.argv[1:] if argv is None else argv)
     if args is None:
         return status
-    out = args.out or _dt.datetime.now().strftime('rosbag2_%Y_%m_%d-%H_%M_%S')
+    out = args.out or str(Path('runs') / _dt.datetime.now().strftime('rosbag2_%Y_%m_%d-%H_%M_%S'))
     if Path(out).exists():
         print(f'{parser.prog}: error: {out} exists already; give a new --out', file=sys.stderr)
+        return 2
+    try:
+        Path(out).parent.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        print(f'{parser.prog}: error: cannot create the folder of {out}: {err}', file=sys.stderr)
         return 2
 
     with RosSession('collab_uav_recorder', use_sim_time=args.use_sim_time) as session:
