@@ -66,7 +66,7 @@ def test_key_presses_publish_references_and_quit_restores_the_terminal(ros_conte
     references: list[PoseStamped] = []
     takeoffs: list[Empty] = []
     node.create_subscription(PoseStamped, '/front/reference', references.append, qos.COMMAND)
-    node.create_subscription(Empty, '/front/takeoff', takeoffs.append, qos.COMMAND)
+    node.create_subscription(Empty, '/formation/takeoff', takeoffs.append, qos.COMMAND)
     executor = SingleThreadedExecutor(context=ros_context)
     executor.add_node(node)
     spinner = threading.Thread(target=executor.spin, daemon=True)

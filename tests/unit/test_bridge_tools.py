@@ -31,7 +31,10 @@ def test_fly_graph_has_two_bridges_on_different_ultrasound_frequencies(tmp_path)
     args = fly.build_parser().parse_args(['--front-ip', '10.0.0.11', '--rear-ip', '10.0.0.12',
                                           '--allow-non-loopback', '--relative-state', 'camera'])
     specs = {s.name: s for s in fly.flight_specs(args, tmp_path)}
-    assert set(specs) == {'front_bridge', 'rear_bridge', 'front_autopilot', 'rear_controller'}
+    assert set(specs) == {'front_bridge', 'rear_bridge', 'front_autopilot', 'rear_controller',
+                          'safety_supervisor'}
+    # the supervisor does the formation take-off and landing (issue 18); camera: its estimator
+    assert params(specs['safety_supervisor'])['estimator_enabled'] == 'true'
     front, rear = params(specs['front_bridge']), params(specs['rear_bridge'])
     assert (front['drone_ip'], rear['drone_ip']) == ('10.0.0.11', '10.0.0.12')
     assert (front['ultrasound_freq'], rear['ultrasound_freq']) == ('8', '7')

@@ -530,3 +530,101 @@ def test_packaged_config_builds():
     values = {k: v for k, v in section['ros__parameters'].items()
               if k in {f.name for f in dataclasses.fields(SafetyConfig)}}
     assert build_config(SafetyConfig, values, 'safety_supervisor.yaml') == CFG
+
+
+# ---------------------------------------------------------------- formation take-off (issue 18)
+from collab_uav_control.safety import FormationFlight  # noqa: E402
+
+LANDED = {'front': 'landed', 'rear': 'landed'}
+
+
+def fly_takeoff(states_at: Callable[[float], dict], duration_s: float,
+                timeout_s: float = CFG.takeoff_timeout_s):
+    """Command a formation take-off at T0, then update every 10 ms; [(t − T0, action)], it."""
+    formation = FormationFlight(timeout_s)
+    first = formation.takeoff(T0, states_at(0.0))
+    trace = [(0.0, first.action)]
+    for k in range(1, int(round(duration_s / DT)) + 1):
+        t = k * DT
+        trace.append((t, formation.update(T0 + t, states_at(t)).action))
+    return trace, formation
+
+
+def climbing(front_up_s: float | None, rear_up_s: float | None):
+    """Both drones taking off from 0.1 s, each hovering from its time (None: never)."""
+    def states(t: float) -> dict:
+        def one(up_s):
+            if t < 0.1:
+                return 'landed'
+            return 'hovering' if up_s is not None and t >= up_s else 'taking_off'
+        return {'front': one(front_up_s), 'rear': one(rear_up_s)}
+    return states
+
+
+def test_formation_takeoff_commands_both_drones_at_once_and_only_once():
+    trace, formation = fly_takeoff(climbing(2.0, 2.3), 5.0)
+    assert trace[0] == (0.0, 'takeoff')
+    assert [a for _, a in trace[1:]] == ['none'] * (len(trace) - 1)
+    assert formation.phase == 'airborne'
+
+
+def test_formation_takeoff_is_refused_unless_both_drones_are_landed():
+    for states in ({'front': 'landed', 'rear': None}, {'front': 'landed', 'rear': 'emergency'},
+                   {'front': 'hovering', 'rear': 'landed'}):
+        formation = FormationFlight(CFG.takeoff_timeout_s)
+        command = formation.takeoff(T0, states)
+        assert command.action == 'none' and 'refused' in command.reason, states
+        assert formation.phase == 'idle'
+    formation = FormationFlight(CFG.takeoff_timeout_s)
+    blocked = formation.takeoff(T0, LANDED, blocked='safety action land_both')
+    assert blocked.action == 'none' and 'land_both' in blocked.reason
+
+
+def test_a_second_takeoff_during_the_takeoff_commands_nothing():
+    formation = FormationFlight(CFG.takeoff_timeout_s)
+    assert formation.takeoff(T0, LANDED).action == 'takeoff'
+    assert formation.takeoff(T0 + 0.5, LANDED).action == 'none'
+
+
+def test_a_drone_not_airborne_within_the_bound_lands_both_at_the_bound():
+    trace, formation = fly_takeoff(climbing(2.0, None), 12.0)
+    lands = [t for t, a in trace if a == 'land']
+    assert len(lands) == 1
+    assert lands[0] == pytest.approx(CFG.takeoff_timeout_s, abs=DT + 1e-9)
+    assert formation.phase == 'landing'
+
+
+def test_the_bound_is_the_configured_one():
+    trace, _ = fly_takeoff(climbing(None, 1.0), 5.0, timeout_s=3.0)
+    assert first_time(trace, 'land') == pytest.approx(3.0, abs=DT + 1e-9)
+    # and a formation up just inside the bound is not landed
+    trace, formation = fly_takeoff(climbing(2.9, 2.95), 5.0, timeout_s=3.0)
+    assert 'land' not in actions(trace) and formation.phase == 'airborne'
+
+
+def test_an_emergency_during_the_takeoff_lands_both_at_once():
+    def states(t: float) -> dict:
+        return {'front': 'taking_off' if t < 1.0 else 'emergency', 'rear': 'taking_off'}
+    trace, _ = fly_takeoff(lambda t: LANDED if t == 0.0 else states(t), 3.0)
+    assert first_time(trace, 'land') == pytest.approx(1.0, abs=DT + 1e-9)
+
+
+def test_formation_land_lands_both_from_any_phase_and_ends_when_both_are_landed():
+    for phase_states in (LANDED, {'front': 'taking_off', 'rear': 'taking_off'}):
+        formation = FormationFlight(CFG.takeoff_timeout_s)
+        formation.takeoff(T0, LANDED)
+        formation.update(T0 + 0.5, phase_states)
+        assert formation.land(T0 + 1.0, phase_states).action == 'land'
+        assert formation.phase == 'landing'
+        formation.update(T0 + 1.1, {'front': 'landed', 'rear': 'landing'})
+        assert formation.phase == 'landing'  # one still in the air
+        formation.update(T0 + 1.2, LANDED)
+        assert formation.phase == 'idle'
+        # no take-off check is left behind by the landing: nothing is commanded later
+        assert formation.update(T0 + 60.0, LANDED).action == 'none'
+
+
+def test_the_takeoff_bound_must_be_positive():
+    for bad in (0.0, -1.0, math.nan):
+        with pytest.raises(ConfigError):
+            FormationFlight(bad)

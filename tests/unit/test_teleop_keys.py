@@ -112,3 +112,11 @@ def test_key_logic_imports_no_ros():
             '"std_msgs"))]; print(bad); sys.exit(1 if bad else 0)')
     result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True)
     assert result.returncode == 0, result.stdout + result.stderr
+
+
+def test_f_and_r_are_the_single_drone_takeoff_keys_and_keep_the_reference():
+    assert KeyDecoder().feed('frt') == ['takeoff_front', 'takeoff_rear', 'takeoff']
+    keys = TeleopKeys(initial=(0.0, 0.0, 1.0))
+    assert keys.handle('takeoff_front') == Command('takeoff_front')
+    assert keys.handle('takeoff_rear') == Command('takeoff_rear')
+    assert keys.reference == (0.0, 0.0, 1.0, 0.0)

@@ -166,6 +166,10 @@ class SafetyConfig:
                                       high=180.0)
     tilt_error_confirm_s: float = param(0.5, '... for this long is an emergency', unit='s',
                                         low=0.0, high=10.0)
+    # --- formation take-off (issue 18)
+    takeoff_timeout_s: float = param(8.0, 'after a formation take-off both drones must report '
+                                     'hovering or flying within this long, else both land',
+                                     unit='s', low=0.5, high=60.0)
 
     def __post_init__(self) -> None:
         if self.battery_critical_percent > self.battery_warn_percent:
@@ -597,3 +601,92 @@ def separation_violations(distances_m: list[float], config: SafetyConfig) -> lis
     """
     return [i for i, d in enumerate(distances_m)
             if not (math.isfinite(d) and config.separation_min_m <= d <= config.separation_max_m)]
+
+
+#: Flight states in which a drone has finished its take-off.
+UP_STATES = frozenset({'hovering', 'flying'})
+#: Phases of :class:`FormationFlight`.
+FORMATION_PHASES = ('idle', 'taking_off', 'airborne', 'landing')
+
+
+@dataclass(frozen=True)
+class FormationCommand:
+    """What :class:`FormationFlight` asks the node to send: ``takeoff`` or ``land`` to BOTH
+    drones in one callback, or ``none``; ``reason`` says why (for the log)."""
+
+    action: str
+    reason: str = ''
+
+
+class FormationFlight:
+    """Take-off and landing of the two drones as one formation action (issue 18).
+
+    With a rigid load between them, the drones leave and reach the ground together:
+
+    - :meth:`takeoff` commands both, and only when both report ``landed`` and nothing blocks
+      it (the supervisor's ``land_both``); otherwise it commands nothing and says why;
+    - :meth:`update` then checks that both report ``hovering`` or ``flying`` within
+      ``takeoff_timeout_s``; a drone in ``emergency`` during the take-off, or the bound passed
+      with either not up, lands both (one command);
+    - :meth:`land` lands both, in any phase; the phase returns to ``idle`` once both report
+      ``landed``.
+
+    Pure: the caller passes its steady clock (seconds) and the drones' reported flight states
+    (``{'front': 'landed', 'rear': None, ...}``, None = never heard).
+    """
+
+    def __init__(self, takeoff_timeout_s: float, vehicles: tuple[str, ...] = VEHICLES) -> None:
+        if not (math.isfinite(takeoff_timeout_s) and takeoff_timeout_s > 0):
+            raise ConfigError(f'{takeoff_timeout_s!r} is not a time > 0 s',
+                              key='takeoff_timeout_s')
+        self.takeoff_timeout_s = float(takeoff_timeout_s)
+        self.vehicles = tuple(vehicles)
+        self.phase = 'idle'
+        self.takeoff_at: float | None = None
+
+    def _states(self, states: Mapping[str, str | None]) -> dict[str, str | None]:
+        return {v: states.get(v) for v in self.vehicles}
+
+    def takeoff(self, now: float, states: Mapping[str, str | None],
+                blocked: str | None = None) -> FormationCommand:
+        """The operator's take-off: both drones, or neither (``blocked``: why not now)."""
+        st = self._states(states)
+        if blocked:
+            return FormationCommand('none', f'take-off refused: {blocked}')
+        if self.phase == 'taking_off':
+            return FormationCommand('none', 'take-off already under way')
+        not_landed = [f'{v} {s or "unknown"}' for v, s in st.items() if s != 'landed']
+        if not_landed:
+            return FormationCommand('none', 'take-off refused: both drones must be landed ('
+                                    + ', '.join(not_landed) + ')')
+        self.phase, self.takeoff_at = 'taking_off', now
+        return FormationCommand('takeoff', 'formation take-off')
+
+    def land(self, now: float, states: Mapping[str, str | None]) -> FormationCommand:
+        """The operator's landing: both drones, whatever the phase."""
+        self.phase, self.takeoff_at = 'landing', None
+        return FormationCommand('land', 'formation landing')
+
+    def update(self, now: float, states: Mapping[str, str | None]) -> FormationCommand:
+        """One decision: the take-off check, and the end of a landing."""
+        st = self._states(states)
+        if self.phase == 'taking_off':
+            down = [v for v, s in st.items() if s == 'emergency']
+            if down:
+                return self._abort(f'{", ".join(down)} in emergency during the take-off')
+            if all(s in UP_STATES for s in st.values()):
+                took = now - (self.takeoff_at if self.takeoff_at is not None else now)
+                self.phase, self.takeoff_at = 'airborne', None
+                return FormationCommand('none', f'formation airborne after {took:.2f} s')
+            if self.takeoff_at is not None and now - self.takeoff_at > self.takeoff_timeout_s:
+                late = ', '.join(f'{v} {s or "unknown"}' for v, s in st.items()
+                                 if s not in UP_STATES)
+                return self._abort(f'not airborne {self.takeoff_timeout_s:g} s after the '
+                                   f'take-off ({late})')
+        elif self.phase == 'landing' and all(s == 'landed' for s in st.values()):
+            self.phase = 'idle'
+        return FormationCommand('none')
+
+    def _abort(self, why: str) -> FormationCommand:
+        self.phase, self.takeoff_at = 'landing', None
+        return FormationCommand('land', f'take-off aborted, both land: {why}')

@@ -33,13 +33,20 @@ Subscribes:
   its lease (the controller's process died), the liveliness check acts at once (case 17). The
   topic's type comes from its last name: ``cmd_vel`` (TwistStamped), ``relative_pose`` /
   ``target_pose`` (PoseWithCovarianceStamped), ``odom`` (Odometry);
-- ``/safety/reset`` (std_msgs/Empty): clears a latched land once both drones are on the ground.
+- ``/safety/reset`` (std_msgs/Empty): clears a latched land once both drones are on the ground;
+- ``/formation/takeoff`` and ``/formation/land`` (std_msgs/Empty): the operator's formation
+  take-off and landing (:class:`~collab_uav_control.safety.FormationFlight`, issue 18). A take-off
+  goes to both drones only when both report ``landed`` and the action is not ``land_both``; both
+  must then report ``hovering``/``flying`` within ``takeoff_timeout_s`` or both land.
 
 Publishes:
 
 - ``/safety/action`` (std_msgs/String, latched): ``none``, ``hold`` or ``land_both``, at start and
   at every change;
-- ``/front/land`` and ``/rear/land`` (std_msgs/Empty), back to back in the same callback on the
+- ``/front/takeoff`` and ``/rear/takeoff`` (std_msgs/Empty), back to back in the same callback,
+  on a formation take-off;
+- ``/front/land`` and ``/rear/land`` (std_msgs/Empty), back to back in the same callback on a
+  formation landing (or an aborted take-off), and on the
   transition to ``land_both`` and again every ``land_repeat_period_s`` while it lasts (landing
   twice is harmless; a lost land is not);
 - ``/safety/status`` and ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, one status named
@@ -70,7 +77,8 @@ from collab_uav_common.ros import conversions, qos
 from collab_uav_common.ros.entry import run_node
 from collab_uav_common.ros.parameters import declare_config
 from collab_uav_control.safety import (EMERGENCY_BITS, LAND_BOTH, NONE, VEHICLES, DroneInputs,
-                                       SafetyConfig, SafetyInputs, SafetySupervisor)
+                                       FormationFlight, SafetyConfig, SafetyInputs,
+                                       SafetySupervisor)
 
 
 @dataclass(frozen=True)
@@ -155,6 +163,8 @@ class SafetySupervisorNode(Node):
         self.steady_now: Callable[[], float] = (
             steady_clock or (lambda: self._steady.now().nanoseconds * 1e-9))
         self.supervisor = SafetySupervisor(c)
+        self.formation = FormationFlight(c.takeoff_timeout_s)
+        self.takeoff_messages = 0
         self.decision = None
         self.land_messages = 0
         self.rejected_poses = 0
@@ -182,6 +192,11 @@ class SafetySupervisorNode(Node):
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', qos.STATE)
         self.land_pubs = {v: self.create_publisher(Empty, f'/{v}/land', qos.COMMAND)
                           for v in VEHICLES}
+        self.takeoff_pubs = {v: self.create_publisher(Empty, f'/{v}/takeoff', qos.COMMAND)
+                             for v in VEHICLES}
+        self.create_subscription(Empty, '/formation/takeoff', self._on_formation_takeoff,
+                                 qos.COMMAND)
+        self.create_subscription(Empty, '/formation/land', self._on_formation_land, qos.COMMAND)
 
         for v in VEHICLES:
             self.create_subscription(String, f'/{v}/flight_state',
@@ -245,6 +260,27 @@ class SafetySupervisorNode(Node):
 
     def _on_flight_state(self, vehicle: str, msg: String) -> None:
         self._flight_state[vehicle] = msg.data
+
+    def _on_formation_takeoff(self, _msg: Empty) -> None:
+        now = self.steady_now()
+        blocked = ('safety action land_both' if self.supervisor.action == LAND_BOTH else None)
+        self._formation_command(now, self.formation.takeoff(now, self._flight_state, blocked))
+
+    def _on_formation_land(self, _msg: Empty) -> None:
+        now = self.steady_now()
+        self._formation_command(now, self.formation.land(now, self._flight_state))
+
+    def _formation_command(self, now: float, command) -> None:
+        if command.action == 'takeoff':
+            for v in VEHICLES:  # both in one callback
+                self.takeoff_pubs[v].publish(Empty())
+            self.takeoff_messages += 1
+            self.get_logger().info(f'{command.reason}: take-off sent to both drones')
+        elif command.action == 'land':
+            self._send_land(now)
+            self.get_logger().warning(f'{command.reason}: land sent to both drones')
+        elif command.reason:
+            self.get_logger().info(command.reason)
 
     def _on_battery(self, vehicle: str, msg: BatteryState) -> None:
         pct = float(msg.percentage) * 100.0
@@ -382,6 +418,7 @@ class SafetySupervisorNode(Node):
     def decide(self) -> None:
         """One decision (the steady timer's callback): update, log, publish."""
         now = self.steady_now()
+        self._formation_command(now, self.formation.update(now, self._flight_state))
         previous = self.supervisor.action
         decision = self.supervisor.update(now, self.inputs(now))
         self.decision = decision
@@ -428,6 +465,8 @@ class SafetySupervisorNode(Node):
         message = sup.action + (': ' + '; '.join(sup.reasons) if sup.reasons else '')
         values = dict(status)
         values['land_messages'] = self.land_messages
+        values['takeoff_messages'] = self.takeoff_messages
+        values['formation'] = self.formation.phase
         values['rejected_poses'] = self.rejected_poses
         array = conversions.diagnostic_array(self.get_clock().now().to_msg(),
                                              [('safety_supervisor', level, message, values)])

@@ -5,8 +5,10 @@
     collab-uav fly --front-ip A --rear-ip B [--allow-non-loopback] [--relative-state mocap|camera]
 
 Starts two bridges (``/front`` on ultrasound frequency 8, ``/rear`` on 7, as the paper) in place
-of the simulator, the front autopilot and the rear relative controller, on the wall clock (no
-``/clock``). The operator moves ``/front/reference`` (``collab-uav teleop``). Real drones have
+of the simulator, the front autopilot, the rear relative controller and the formation safety
+supervisor, on the wall clock (no ``/clock``). The operator moves ``/front/reference`` and takes
+the formation off and lands it (``/formation/takeoff``, ``/formation/land``: the supervisor sends
+both drones' commands; ``collab-uav teleop``'s ``t`` and ``l``; docs/safety.md). Real drones have
 addresses outside 127.0.0.0/8: ``--allow-non-loopback`` is then required (docs/bridge.md).
 """
 from __future__ import annotations
@@ -79,6 +81,11 @@ def flight_specs(args: argparse.Namespace, out: Path) -> list[ProcessSpec]:
         '-p', f'state_source:={args.relative_state}',
         '-p', 'relative_reference_m:=' + _list(args.relative_reference),
         *no_deadline(args.relative_state)]))
+    # The supervisor turns the operator's formation take-off and landing into both drones'
+    # commands and lands both when either is not airborne in time (docs/safety.md).
+    specs.append(ProcessSpec('safety_supervisor', executable('safety_supervisor'), [
+        '--params-file', str(config_path('safety_supervisor')),
+        '-p', f'estimator_enabled:={"true" if camera else "false"}']))
     return specs
 
 

@@ -3,12 +3,16 @@
 ::
 
     collab-uav teleop [--step M] [--yaw-step RAD] [--initial X Y Z [YAW]] [--pose-topic T]
+                      [--no-load]
 
 Keys: arrows move the reference forward/back/left/right by ``--step`` metres (in the reference's
 heading frame: "forward" is along the reference yaw), page up / page down climb / descend,
 ``a``/``d`` turn left/right by ``--yaw-step``, space holds (publishes the current reference again,
-so nothing moves on), ``t`` takes off and ``l`` lands (``/front/takeoff``, ``/front/land``), ``q``
-quits.
+so nothing moves on), ``t`` takes the formation off and ``l`` lands it (``/formation/takeoff``,
+``/formation/land``: the safety supervisor sends both drones' take-off or landing in one
+callback and lands both if either is not airborne within its bound; docs/safety.md), ``q``
+quits. Only with ``--no-load`` (nothing attached between the drones) do ``f`` and ``r`` take off
+the front or the rear drone alone (``/front/takeoff``, ``/rear/takeoff``).
 
 The reference is published on ``/front/reference`` (geometry_msgs/PoseStamped, frame ``map``,
 stamp zero = "apply at once", see ReferenceSchedule). It starts from ``--initial`` or, without it,
@@ -40,10 +44,14 @@ ESCAPE_SEQUENCES: dict[str, str] = {
 }
 SINGLE_KEYS: dict[str, str] = {' ': 'space', 't': 'takeoff', 'T': 'takeoff', 'l': 'land',
                                'L': 'land', 'q': 'quit', 'Q': 'quit', '\x03': 'quit',
-                               '\x04': 'quit', 'a': 'yaw_left', 'd': 'yaw_right'}
+                               '\x04': 'quit', 'a': 'yaw_left', 'd': 'yaw_right',
+                               'f': 'takeoff_front', 'r': 'takeoff_rear'}
 
 HELP = ('arrows: move (forward/back/left/right)   PgUp/PgDn: climb/descend   a/d: yaw   '
-        'space: hold   t: take off   l: land   q: quit')
+        'space: hold   t: formation take-off   l: formation landing   q: quit')
+HELP_NO_LOAD = '   f/r: take off the front/rear drone alone (--no-load)'
+#: the per-drone keys and the drone each one takes off
+SINGLE_DRONE_KEYS = {'takeoff_front': 'front', 'takeoff_rear': 'rear'}
 
 
 class KeyDecoder:
@@ -90,7 +98,8 @@ class Command:
     """What a key asks for.
 
     Attributes:
-        kind: ``'reference'`` (publish :attr:`reference`), ``'takeoff'``, ``'land'``, ``'quit'``,
+        kind: ``'reference'`` (publish :attr:`reference`), ``'takeoff'``, ``'land'`` (of the
+            formation), ``'takeoff_front'``, ``'takeoff_rear'`` (one drone), ``'quit'``,
             ``'wait'`` (a move before any reference is known) or ``'none'`` (an unbound key).
         reference: (x, y, z, yaw) in ``map`` [m, m, m, rad] for ``'reference'``, else None.
     """
@@ -138,7 +147,7 @@ class TeleopKeys:
 
     def handle(self, key: str) -> Command:
         """The command for one key name (from :class:`KeyDecoder`); updates the reference."""
-        if key in ('takeoff', 'land', 'quit'):
+        if key in ('takeoff', 'land', 'quit', *SINGLE_DRONE_KEYS):
             return Command(key)
         if key not in self.MOVES and key not in ('space', 'yaw_left', 'yaw_right'):
             return Command('none')
@@ -177,6 +186,8 @@ def _parser():
                         '/mocap/front/pose)')
     parser.add_argument('--namespace', default='/front', metavar='NS',
                         help='the front UAV namespace (default /front)')
+    parser.add_argument('--no-load', action='store_true',
+                        help='no load between the drones: f/r take off one drone alone')
     return parser
 
 
@@ -232,8 +243,11 @@ def run(argv: Sequence[str] | None = None) -> int:
     with RosSession('collab_uav_teleop') as session:
         node = session.node
         ref_pub = node.create_publisher(PoseStamped, reference_topic, qos.COMMAND)
-        takeoff_pub = node.create_publisher(Empty, f'{ns}/takeoff', qos.COMMAND)
-        land_pub = node.create_publisher(Empty, f'{ns}/land', qos.COMMAND)
+        # Take-off and landing are formation actions (a rigid load between the drones).
+        takeoff_pub = node.create_publisher(Empty, '/formation/takeoff', qos.COMMAND)
+        land_pub = node.create_publisher(Empty, '/formation/land', qos.COMMAND)
+        single_pubs = ({k: node.create_publisher(Empty, f'/{v}/takeoff', qos.COMMAND)
+                        for k, v in SINGLE_DRONE_KEYS.items()} if args.no_load else {})
         published: list[tuple[float, float, float, float]] = []
 
         def adopt(msg, source: str) -> None:
@@ -258,7 +272,7 @@ def run(argv: Sequence[str] | None = None) -> int:
                                  lambda m: adopt(m, args.pose_topic), qos.SENSOR_IN)
         decoder = KeyDecoder()
         saved = termios.tcgetattr(fd)
-        print(f'{PROG}: {HELP}')
+        print(f'{PROG}: {HELP}' + (HELP_NO_LOAD if args.no_load else ''))
         if keys.reference is None:
             print(f'waiting for {reference_topic} or {args.pose_topic} to know where to start '
                   '(or give --initial)')
@@ -276,12 +290,22 @@ def run(argv: Sequence[str] | None = None) -> int:
                     command = keys.handle(key)
                     if command.kind == 'quit':
                         return 0
-                    if command.kind == 'takeoff':
-                        takeoff_pub.publish(Empty())
-                        print('take off\r')
-                    elif command.kind == 'land':
-                        land_pub.publish(Empty())
-                        print('land\r')
+                    if command.kind in ('takeoff', 'land'):
+                        pub = takeoff_pub if command.kind == 'takeoff' else land_pub
+                        pub.publish(Empty())
+                        print(f'formation {"take-off" if command.kind == "takeoff" else "landing"}'
+                              '\r')
+                        if pub.get_subscription_count() == 0:
+                            print(f'warning: nobody subscribes to {pub.topic_name}: run the '
+                                  'safety supervisor (collab-uav fly does)\r')
+                    elif command.kind in SINGLE_DRONE_KEYS:
+                        if not args.no_load:
+                            print(f'{SINGLE_DRONE_KEYS[command.kind]} alone: refused, the '
+                                  'drones carry a load (t takes both off; --no-load if '
+                                  'nothing is attached)\r')
+                        else:
+                            single_pubs[command.kind].publish(Empty())
+                            print(f'take off {SINGLE_DRONE_KEYS[command.kind]} alone\r')
                     elif command.kind == 'wait':
                         print('no reference yet: waiting for a pose (or give --initial)\r')
                     elif command.kind == 'reference' and command.reference is not None:
