@@ -347,56 +347,53 @@ def test_non_loopback_drone_address_is_refused_without_opt_in(domain_id, tmp_pat
     assert missing.returncode == 2 and 'drone_ip' in missing.stderr
 
 
-def test_mission_over_the_wire_holds_the_relative_reference(domain_id, tmp_path):
-    """The whole graph over the wire: the emulator node (both UAVs of one simulation on
-    127.0.0.21/22), two bridges, the two controllers; the step_x scenario for 12 s of sim time."""
-    import argparse
+def test_mission_over_the_wire_takes_off_flies_and_lands_as_a_formation(domain_id, tmp_path):
+    """``collab-uav mission --over-wire``: the emulator (both UAVs of one simulation on
+    127.0.0.21/22), two bridges, the controllers and the safety supervisor; step_x for 12 s of
+    sim time. Both emulated drones take off together, fly the step, and land at the end (the
+    emulator's own flight states, from its /diagnostics in the bag); the report names the
+    scenario and compares with the paper's Table 5 (issue 18)."""
+    import json
 
-    import rclpy
-    from geometry_msgs.msg import PoseStamped
-    from rclpy.context import Context
+    from collab_uav_sim.bag_reader import diagnostic_statuses, pose_series, read_bag
 
-    from collab_uav_sim.bringup import Graph
-    from collab_uav_sim.scenario import load_scenario
-    from collab_uav_sim.tools.over_wire import over_wire_specs
-
-    scenario = load_scenario('step_x')
-    args = argparse.Namespace(record_images=False, realtime=False, front_ip='127.0.0.21',
-                              rear_ip='127.0.0.22')
-    specs = [s for s in over_wire_specs(scenario, tmp_path, args, 12.0, 1)
-             if s.name != 'recorder']
-    assert [s.name for s in specs] == ['emulator', 'front_bridge', 'rear_bridge',
-                                       'front_autopilot', 'rear_controller']
-    context = Context()
-    rclpy.init(context=context, domain_id=domain_id)
-    node = rclpy.create_node('over_wire_probe', context=context)
-    relative, front = [], []
-    node.create_subscription(PoseStamped, '/sim/relative_pose',
-                             lambda m: relative.append((m.header.stamp.sec + 1e-9 *
-                                                        m.header.stamp.nanosec,
-                                                        m.pose.position.x, m.pose.position.y,
-                                                        m.pose.position.z)), 50)
-    node.create_subscription(PoseStamped, '/sim/front/pose',
-                             lambda m: front.append(m.pose.position.x), 50)
-    graph = Graph(specs, tmp_path / 'logs', base_env=env_for(domain_id))
-    try:
-        graph.start()
-        from rclpy.executors import SingleThreadedExecutor
-        deadline = time.monotonic() + 45.0
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(node)
-        while time.monotonic() < deadline and not (relative and relative[-1][0] >= 11.9):
-            executor.spin_once(timeout_sec=0.05)
-            graph.check()
-    finally:
-        codes = graph.stop()
-        node.destroy_node()
-        rclpy.try_shutdown(context=context)
-    assert relative and relative[-1][0] >= 11.9, 'the over-the-wire mission did not reach 12 s'
-    rel = np.array(relative)
-    assert np.all(np.abs(rel[:, 1] - 3.5) < 0.2), 'rear UAV left its relative reference'
-    assert np.abs(rel[-10:, 1:].mean(axis=0) - [3.5, 0.0, 0.0]).max() < 0.1
-    assert front[0] == pytest.approx(1.75, abs=0.05) and front[-1] > 2.2, 'the front UAV stepped'
-    assert all(code == 0 for code in codes.values()), codes
-    for spec in specs:
-        assert 'Traceback' not in graph.tail(spec.name, 400), spec.name
+    out = tmp_path / 'wire'
+    cli = str(Path(sys.executable).parent / 'collab-uav')
+    result = subprocess.run([cli, 'mission', '--scenario', 'step_x', '--over-wire', '--duration',
+                             '12', '--front-ip', '127.0.0.21', '--rear-ip', '127.0.0.22',
+                             '--out', str(out), '--domain-id', str(domain_id), '--quiet'],
+                            env=env_for(domain_id), capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr[-3000:]
+    bag = read_bag(out / 'bag')
+    states = {'front': [], 'rear': []}
+    for _, _, values in diagnostic_statuses(bag, 'ardrone_emulator'):
+        for v in states:
+            if values.get(f'{v}.flight_state') and (
+                    not states[v] or states[v][-1] != values[f'{v}.flight_state']):
+                states[v].append(values[f'{v}.flight_state'])
+    for v, seq in states.items():
+        assert seq[0] == 'landed' and 'hovering' in seq, (v, seq)
+        assert seq[-1] == 'landed' and 'landed' in seq[seq.index('hovering'):], (v, seq)
+        assert 'emergency' not in seq, (v, seq)
+    summary = json.loads((out / 'mission.json').read_text())
+    assert summary['formation']['airborne'] == {'front': True, 'rear': True}
+    assert summary['formation']['final_states'] == {'front': 'landed', 'rear': 'landed'}
+    # the flight itself: the rear held its relative reference, the front made its step
+    t, rel, _ = pose_series(bag, '/sim/relative_pose', stamp='header')
+    flight = t <= 12.0
+    assert np.all(np.abs(rel[flight, 0] - 3.5) < 0.2), 'rear UAV left its relative reference'
+    assert np.abs(rel[flight][-10:].mean(axis=0) - [3.5, 0.0, 0.0]).max() < 0.1
+    tf, front, _ = pose_series(bag, '/sim/front/pose', stamp='header')
+    assert front[0, 0] == pytest.approx(1.75, abs=0.05) and front[0, 2] < 0.1, 'on the ground'
+    assert front[tf <= 12.0][-1, 0] > 2.2, 'the front UAV stepped'
+    assert front[-1, 2] < 0.1, 'the front UAV landed'
+    # the report knows its scenario and compares with the paper
+    metrics = json.loads((out / 'metrics.json').read_text())
+    assert metrics['scenario'] == 'step_x' and metrics['paper_table'] == 5
+    assert metrics['run_end_s'] <= 12.0 + 1e-6, 'the landing was measured as flight'
+    report = (out / 'report.md').read_text()
+    assert report.startswith('# Report: step_x') and 'Table 5' in report
+    paper_row = next(line for line in report.splitlines() if line.startswith('| x |'))
+    assert paper_row.count('—') < 2, paper_row  # paper columns filled in
+    for log in (out / 'logs').glob('*.log'):
+        assert 'Traceback' not in log.read_text(), log.name

@@ -628,3 +628,13 @@ def test_the_takeoff_bound_must_be_positive():
     for bad in (0.0, -1.0, math.nan):
         with pytest.raises(ConfigError):
             FormationFlight(bad)
+
+
+def test_takeoff_is_blocked_by_land_both_by_any_active_condition_and_by_unheard_inputs():
+    from collab_uav_control.safety import takeoff_blocker
+    assert takeoff_blocker(NONE, (), []) is None
+    assert 'land_both' in takeoff_blocker(LAND_BOTH, (), [])
+    assert 'link: rear lost' in takeoff_blocker(HOLD, ('link: rear lost',), [])
+    # an active condition on the ground (the supervisor commands nothing there) blocks too
+    assert 'battery' in takeoff_blocker(NONE, ('battery: front 5 %',), [])
+    assert '/rear/rear_controller' in takeoff_blocker(NONE, (), ['/rear/rear_controller'])

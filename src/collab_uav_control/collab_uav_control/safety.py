@@ -618,6 +618,19 @@ class FormationCommand:
     reason: str = ''
 
 
+def takeoff_blocker(action: str, reasons: tuple[str, ...], unheard: list[str]) -> str | None:
+    """Why a formation take-off must not start now (None: it may), from the supervisor's
+    action, its active conditions and the inputs it has never received: the formation leaves
+    the ground only with every check healthy and every check able to see it."""
+    if action == LAND_BOTH:
+        return 'safety action land_both'
+    if reasons:
+        return 'safety conditions active: ' + '; '.join(reasons)
+    if unheard:
+        return 'not heard yet: ' + ', '.join(unheard)
+    return None
+
+
 class FormationFlight:
     """Take-off and landing of the two drones as one formation action (issue 18).
 

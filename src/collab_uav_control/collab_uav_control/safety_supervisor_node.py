@@ -78,7 +78,7 @@ from collab_uav_common.ros.entry import run_node
 from collab_uav_common.ros.parameters import declare_config
 from collab_uav_control.safety import (EMERGENCY_BITS, LAND_BOTH, NONE, VEHICLES, DroneInputs,
                                        FormationFlight, SafetyConfig, SafetyInputs,
-                                       SafetySupervisor)
+                                       SafetySupervisor, takeoff_blocker)
 
 
 @dataclass(frozen=True)
@@ -165,6 +165,7 @@ class SafetySupervisorNode(Node):
         self.supervisor = SafetySupervisor(c)
         self.formation = FormationFlight(c.takeoff_timeout_s)
         self.takeoff_messages = 0
+        self.formation_note = ''  # the last formation decision, for the operator (teleop)
         self.decision = None
         self.land_messages = 0
         self.rejected_poses = 0
@@ -263,7 +264,10 @@ class SafetySupervisorNode(Node):
 
     def _on_formation_takeoff(self, _msg: Empty) -> None:
         now = self.steady_now()
-        blocked = ('safety action land_both' if self.supervisor.action == LAND_BOTH else None)
+        unheard = [n for n, h in self._heartbeats.items() if h.age(now) is None]
+        unheard += [f'/mocap/{v}/pose' if self.config.pose_source == 'mocap' else f'/{v}/odom'
+                    for v in VEHICLES if self._pose[v].age(now) is None]
+        blocked = takeoff_blocker(self.supervisor.action, self.supervisor.reasons, unheard)
         self._formation_command(now, self.formation.takeoff(now, self._flight_state, blocked))
 
     def _on_formation_land(self, _msg: Empty) -> None:
@@ -271,6 +275,8 @@ class SafetySupervisorNode(Node):
         self._formation_command(now, self.formation.land(now, self._flight_state))
 
     def _formation_command(self, now: float, command) -> None:
+        if command.reason:
+            self.formation_note = command.reason
         if command.action == 'takeoff':
             for v in VEHICLES:  # both in one callback
                 self.takeoff_pubs[v].publish(Empty())
@@ -281,6 +287,8 @@ class SafetySupervisorNode(Node):
             self.get_logger().warning(f'{command.reason}: land sent to both drones')
         elif command.reason:
             self.get_logger().info(command.reason)
+        if command.reason:
+            self.publish_status(now)  # the operator sees the answer at once
 
     def _on_battery(self, vehicle: str, msg: BatteryState) -> None:
         pct = float(msg.percentage) * 100.0
@@ -467,6 +475,7 @@ class SafetySupervisorNode(Node):
         values['land_messages'] = self.land_messages
         values['takeoff_messages'] = self.takeoff_messages
         values['formation'] = self.formation.phase
+        values['formation_note'] = self.formation_note
         values['rejected_poses'] = self.rejected_poses
         array = conversions.diagnostic_array(self.get_clock().now().to_msg(),
                                              [('safety_supervisor', level, message, values)])

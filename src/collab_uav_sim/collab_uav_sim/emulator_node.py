@@ -86,8 +86,15 @@ class EmulatorConfig:
                                             read_only=True)
     startup_timeout_s: float = param(60.0, 'start anyway after this wall time', unit='s',
                                      low=0.1, high=600.0, read_only=True)
-    duration_s: float = param(0.0, 'stop the simulation after this time (0: never)', unit='s',
-                              low=0.0, high=1e6, read_only=True)
+    duration_s: float = param(0.0, 'the flight\'s sim time (0: unlimited): the simulation stops '
+                              'at duration_s + run_on_s', unit='s', low=0.0, high=1e6,
+                              read_only=True)
+    run_on_s: float = param(0.0, 'keep simulating this long after duration_s (the formation '
+                            'landing at the end of an over-the-wire mission)', unit='s', low=0.0,
+                            high=600.0, read_only=True)
+    start_landed: bool = param(False, 'start both UAVs on the ground even when the scenario '
+                               'starts airborne (an over-the-wire mission takes off as a '
+                               'formation; docs/bridge.md)', read_only=True)
     diagnostics_period_s: float = param(1.0, 'diagnostics period', unit='s', low=0.05,
                                         high=60.0)
     third_party: list[str] = param([], "commands no bridge sent (case #23): "
@@ -132,6 +139,18 @@ class EmulatorConfig:
         return sorted(out)
 
 
+def landed_scenario(scenario):
+    """``scenario`` started on the ground, taking off to its initial height (None stays None)."""
+    if scenario is None or not scenario.initial_airborne:
+        return scenario
+    import dataclasses
+    overrides = dict(scenario.sim_overrides)
+    vehicle = dict(overrides.get('vehicle', {}))
+    vehicle.setdefault('takeoff_altitude', scenario.initial_height_m)
+    overrides['vehicle'] = vehicle
+    return dataclasses.replace(scenario, initial_airborne=False, sim_overrides=overrides)
+
+
 def scenario_json(scenario, seed: int, duration_s: float, control_period_s: float) -> str:
     """``/sim/scenario`` of an emulated run: the simulator node's keys, mode ``realtime``."""
     import json
@@ -155,7 +174,9 @@ class EmulatorNode(Node):
         c = self.config
         self.scenario = load_scenario(c.scenario) if c.scenario else None
         seed = c.seed if c.seed >= 0 else (self.scenario.seed if self.scenario else 0)
-        self.sim, self.sim_config = build_simulation(self.scenario, c.sim_config_file, seed)
+        self.sim, self.sim_config = build_simulation(
+            landed_scenario(self.scenario) if c.start_landed else self.scenario,
+            c.sim_config_file, seed)
         names = list(self.sim.names)
         vehicles = list(c.vehicles[:len(c.drone_ips)])
         for name in vehicles:
@@ -305,9 +326,10 @@ class EmulatorNode(Node):
     def _publish_truth(self, record: TruthRecord) -> None:
         c = self.config
         self._inject_due(record.time)
-        if c.duration_s and record.time >= c.duration_s and not self._done:
+        if c.duration_s and record.time >= c.duration_s + c.run_on_s and not self._done:
             self._done = True
-            self.get_logger().info(f'duration {c.duration_s} s reached: simulation stops')
+            self.get_logger().info(f'duration {c.duration_s} s (+ {c.run_on_s} s run-on) '
+                                   'reached: simulation stops')
             self.runner._stop.set()
         t = self.stamp_s(record.time)
         truth = record.truth

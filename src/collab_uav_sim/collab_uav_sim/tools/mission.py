@@ -247,7 +247,8 @@ def run(argv: list[str]) -> int:
             specs = over_wire_specs(scenario, out, args, duration, seed)
         else:
             specs = graph_specs(scenario, out, args, duration, seed)
-        if args.safety or scenario.faults:
+        # over the wire, the supervisor also takes the formation off and lands it (issue 18)
+        if args.safety or scenario.faults or args.over_wire:
             from collab_uav_sim.tools.safety_specs import safety_specs
             specs += safety_specs(scenario, over_wire=bool(args.over_wire))
         from collab_uav_sim.faults import kills
@@ -259,6 +260,10 @@ def run(argv: list[str]) -> int:
     print(f'  {duration:g} s of sim time, seed {seed}, domain {env["ROS_DOMAIN_ID"]}, '
           f'output {out}', file=sys.stderr)
     progress = Progress(duration, args.quiet)
+    pilot = None
+    if args.over_wire:
+        from collab_uav_sim.tools.over_wire import FormationPilot
+        pilot = FormationPilot(progress.node)
     graph = Graph(specs, out / 'logs', base_env=env)
     status = 0
     wall_start = time.monotonic()
@@ -267,6 +272,8 @@ def run(argv: list[str]) -> int:
         graph.start()
         while not progress.done():
             progress.spin(0.1)
+            if pilot is not None:
+                pilot.step(progress.sim_time)
             while pending_kills and progress.sim_time >= pending_kills[0][0]:
                 t_kill, victim = pending_kills.pop(0)
                 print(f'\nfault: kill -9 {victim} at t={progress.sim_time:.2f} s '
@@ -280,6 +287,12 @@ def run(argv: list[str]) -> int:
         if not args.quiet:
             progress.show(end='\n')
         flight_wall = progress.flight_wall()
+        if pilot is not None:
+            landed = pilot.land(progress.spin)
+            if not (pilot.both_airborne() and landed):
+                raise GraphError(f'formation take-off and landing: airborne {pilot.airborne}, '
+                                 f'at the end {pilot.states} (supervisor: {pilot.note or "-"}); '
+                                 f'see {out / "logs"}')
         time.sleep(0.3)  # let the last messages reach the recorder
     except KeyboardInterrupt:
         flight_wall = progress.flight_wall()
@@ -324,6 +337,7 @@ def run(argv: list[str]) -> int:
         'mode': 'realtime' if (args.realtime or args.over_wire) else scenario.mode,
         'status': status, 'exit_codes': codes, 'wall_s_total': round(wall, 3),
         'interrupted': status == 130, 'sim_time_s': round(progress.sim_time, 3),
+        'formation': None if pilot is None else pilot.summary(),
         # sim time over wall time from the first /clock to the end: the graph's speed
         'flight_wall_s': None if flight_wall is None else round(flight_wall, 3),
         'real_time_factor': (None if not flight_wall else

@@ -268,6 +268,19 @@ def run(argv: Sequence[str] | None = None) -> int:
                 adopt(msg, reference_topic)
 
         node.create_subscription(PoseStamped, reference_topic, on_reference, qos.COMMAND)
+        notes = ['']
+
+        def on_safety_status(msg) -> None:
+            # the supervisor's answer to a formation take-off or landing (refused, aborted ...)
+            for status in msg.status:
+                note = next((kv.value for kv in status.values if kv.key == 'formation_note'),
+                            None)
+                if status.name == 'safety_supervisor' and note and note != notes[0]:
+                    notes[0] = note
+                    print(f'safety supervisor: {note}\r')
+
+        from diagnostic_msgs.msg import DiagnosticArray
+        node.create_subscription(DiagnosticArray, '/safety/status', on_safety_status, qos.STATE)
         node.create_subscription(PoseStamped, absolute_topic(args.pose_topic),
                                  lambda m: adopt(m, args.pose_topic), qos.SENSOR_IN)
         decoder = KeyDecoder()
