@@ -142,7 +142,7 @@ def test_t_takes_both_drones_off_and_l_lands_both(ros_context, domain_id, tmp_pa
             up = states.index('hovering')
             assert states[0] == 'landed' and 'landed' in states[up:], (v, states)
             assert 'emergency' not in states, (v, states)
-        assert 'formation take-off' in ''.join(text) and 'formation airborne' in ''.join(text)
+        assert 'safety supervisor: formation airborne' in ''.join(text), ''.join(text)
         os.write(master, b'q')
         assert teleop.wait(timeout=15) == 0
     finally:
