@@ -24,6 +24,14 @@ def test_graph_picture_of_a_running_simulator(tmp_path, domain_id):
         assert out.stat().st_size > 10_000
         assert out.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
         assert '1 nodes' in result.stdout  # the simulator, and not the tool's own node
+        # without --out it writes under runs/ (git-ignored), not into the working folder
+        here = tmp_path / 'cwd'
+        here.mkdir()
+        result = subprocess.run([str(BIN / 'collab-uav'), 'graph', '--wait', '2'], cwd=here,
+                                env=env, capture_output=True, text=True, timeout=60)
+        assert result.returncode == 0, result.stderr
+        assert [p.name for p in here.iterdir()] == ['runs']
+        assert (here / 'runs' / 'node_graph.png').is_file()
     finally:
         sim.terminate()
         sim.wait(timeout=10)

@@ -68,6 +68,7 @@ def test_default_mission_holds_the_relative_reference(step_x_runs):
     assert front[0, 0] == pytest.approx(1.75, abs=0.02)
     assert front[-1, 0] == pytest.approx(2.75, abs=0.05)
     assert 'bag:' in result.stderr
+    assert ' / 30.00 s (' not in result.stderr, '--quiet printed a progress line'
 
 
 def test_mission_bag_has_every_topic_of_the_run_from_the_start(step_x_runs):

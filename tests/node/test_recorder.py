@@ -287,3 +287,19 @@ def test_on_stop_the_recorder_writes_what_it_already_holds_and_a_live_graph_cann
     drain(_Session(executor), recorder)
     assert time.monotonic() - start < DRAIN_LIMIT_S + 1.0
     recorder.close()
+
+
+def test_collab_uav_record_without_out_writes_under_runs(tmp_path, domain_id):
+    """``collab-uav record`` with no --out leaves its bag in runs/ (git-ignored), not in the
+    working folder (issue 18: the repository root collected rosbag2_* folders)."""
+    import os
+    import subprocess
+    import sys
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_DOMAIN_ID=str(domain_id))
+    cli = os.path.join(os.path.dirname(sys.executable), 'collab-uav')
+    result = subprocess.run([cli, 'record', '--duration', '1'], cwd=tmp_path, env=env,
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+    assert [p.name for p in tmp_path.iterdir()] == ['runs']
+    bags = list((tmp_path / 'runs').glob('rosbag2_*'))
+    assert len(bags) == 1 and (bags[0] / 'metadata.yaml').is_file()
