@@ -44,7 +44,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help='ROS_DOMAIN_ID of the run (default: $ROS_DOMAIN_ID, else 42)')
     parser.add_argument('--over-wire', action='store_true',
                         help='fly through emulated AR.Drones and two ardrone_bridge processes '
-                        'speaking the real protocol on loopback (real time)')
+                        'speaking the real protocol on loopback (real time; the drones take '
+                        'off and land as a formation, with the safety supervisor)')
     parser.add_argument('--front-ip', metavar='ADDR', help='--over-wire: loopback address of '
                         'the emulated front drone (default 127.0.0.2)')
     parser.add_argument('--rear-ip', metavar='ADDR', help='--over-wire: loopback address of '
