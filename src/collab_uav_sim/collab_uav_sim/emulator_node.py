@@ -165,6 +165,10 @@ def scenario_json(scenario, seed: int, duration_s: float, control_period_s: floa
     return json.dumps(info, sort_keys=True)
 
 
+#: clock wall: a sample stamped this much older than now means the simulation fell behind [s]
+WALL_SLIP_S = 0.05
+
+
 class EmulatorNode(Node):
     """Thin adapter: :class:`EmulatorRunner` → truth, mocap, references and diagnostics."""
 
@@ -294,15 +298,20 @@ class EmulatorNode(Node):
         self.clock_pub.publish(self._clock_msg(
             clock=conversions.seconds_to_stamp(self.runner.sim_now())))
 
-    def stamp_s(self, sim_time: float) -> float:
-        """Header stamp of sim time ``sim_time``: itself (clock sim) or its wall-clock time."""
+    def stamp_s(self, sim_time: float, current: bool = False) -> float:
+        """Header stamp of sim time ``sim_time``: itself (clock sim) or its wall-clock time;
+        ``current``: ``sim_time`` is the simulation's present (truth, a sensor sample)."""
         if self.config.clock == 'sim':
             return sim_time
         if self.runner.t0 is None:
             return self.get_clock().now().nanoseconds * 1e-9
+        ros_now = self.get_clock().now().nanoseconds * 1e-9
         if self._epoch_s is None:
-            ros_now = self.get_clock().now().nanoseconds * 1e-9
             self._epoch_s = ros_now - (time.monotonic() - self.runner.t0)
+        elif current and ros_now - (self._epoch_s + sim_time) > WALL_SLIP_S:
+            # The simulation fell behind the wall clock (a loaded machine): the emulated world
+            # runs slow, it is not stale; re-anchor so its stamps stay current, and monotonic.
+            self._epoch_s = ros_now - sim_time
         return self._epoch_s + sim_time
 
     # ------------------------------------------------------------------ simulator thread
@@ -331,7 +340,7 @@ class EmulatorNode(Node):
             self.get_logger().info(f'duration {c.duration_s} s (+ {c.run_on_s} s run-on) '
                                    'reached: simulation stops')
             self.runner._stop.set()
-        t = self.stamp_s(record.time)
+        t = self.stamp_s(record.time, current=True)
         truth = record.truth
         for i, name in enumerate(self.sim.names):
             self.truth_pubs[name].publish(sm.pose_msg(t, 'map', truth.uav_position[i],
@@ -347,7 +356,7 @@ class EmulatorNode(Node):
             return
         try:
             self.mocap_pubs[sample.uav].publish(sm.pose_msg(
-                self.stamp_s(sample.stamp), 'map', sample.data['position'],
+                self.stamp_s(sample.stamp, current=True), 'map', sample.data['position'],
                 sample.data['orientation']))
         except Exception:  # noqa: BLE001 - see _on_step
             if self.context.ok():
