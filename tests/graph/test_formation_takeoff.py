@@ -131,12 +131,12 @@ def test_t_takes_both_drones_off_and_l_lands_both(ros_context, domain_id, tmp_pa
                 time.sleep(1.0)
         assert any(takeoffs.values()), (''.join(text), safety[-3:], _tail(logs))
         assert wait_for(lambda: all('hovering' in seen[v] for v in VEHICLES), 40), \
-            (seen, _tail(logs))
+            ({v: collapse(seen[v]) for v in VEHICLES}, bridge_state, _tail(logs))
         assert takeoffs == {'front': 1, 'rear': 1}, 'one formation take-off, one per drone'
         os.write(master, b'l')
         landed_at = {v: len(seen[v]) for v in VEHICLES}
         assert wait_for(lambda: all('landed' in seen[v][landed_at[v]:] for v in VEHICLES), 40), \
-            (seen, _tail(logs))
+            ({v: collapse(seen[v]) for v in VEHICLES}, bridge_state, _tail(logs))
         for v in VEHICLES:
             states = collapse(seen[v])
             up = states.index('hovering')
