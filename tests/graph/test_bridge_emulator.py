@@ -348,8 +348,8 @@ def test_non_loopback_drone_address_is_refused_without_opt_in(domain_id, tmp_pat
 
 
 def test_mission_over_the_wire_takes_off_flies_and_lands_as_a_formation(domain_id, tmp_path):
-    """``collab-uav mission --over-wire``: the emulator (both UAVs of one simulation on
-    127.0.0.21/22), two bridges, the controllers and the safety supervisor; step_x for 12 s of
+    """``collab-uav mission --over-wire``: the emulator (both UAVs of one simulation on two
+    loopback addresses), two bridges, the controllers and the safety supervisor; step_x for 12 s of
     sim time. Both emulated drones take off together, fly the step, and land at the end (the
     emulator's own flight states, from its /diagnostics in the bag); the report names the
     scenario and compares with the paper's Table 5 (issue 18)."""
@@ -359,8 +359,10 @@ def test_mission_over_the_wire_takes_off_flies_and_lands_as_a_formation(domain_i
 
     out = tmp_path / 'wire'
     cli = str(Path(sys.executable).parent / 'collab-uav')
+    # addresses of this test's domain: a parallel run of the suite holds its own
+    front_ip, rear_ip = f'127.0.{100 + domain_id}.21', f'127.0.{100 + domain_id}.22'
     result = subprocess.run([cli, 'mission', '--scenario', 'step_x', '--over-wire', '--duration',
-                             '12', '--front-ip', '127.0.0.21', '--rear-ip', '127.0.0.22',
+                             '12', '--front-ip', front_ip, '--rear-ip', rear_ip,
                              '--out', str(out), '--domain-id', str(domain_id), '--quiet'],
                             env=env_for(domain_id), capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr[-3000:]

@@ -133,9 +133,21 @@ def _processes_on_domain(domain_id: int) -> list[int]:
     return found
 
 
-def test_ctrl_c_stops_the_graph_and_leaves_a_readable_bag(tmp_path, domain_id):
+def test_ctrl_c_stops_the_graph_and_leaves_a_readable_bag(tmp_path, domain_id, ros_context):
     import signal
     import time
+
+    from rclpy.executors import SingleThreadedExecutor
+    from rosgraph_msgs.msg import Clock
+
+    from collab_uav_common.ros import qos
+    from rclpy.node import Node
+    listener = Node('ctrl_c_clock', context=ros_context)
+    clock = [0.0]
+    listener.create_subscription(Clock, '/clock', lambda m: clock.__setitem__(
+        0, m.clock.sec + 1e-9 * m.clock.nanosec), qos.CLOCK)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(listener)
     out = tmp_path / 'interrupted'
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
                ROS_DOMAIN_ID=str(domain_id))
@@ -150,17 +162,24 @@ def test_ctrl_c_stops_the_graph_and_leaves_a_readable_bag(tmp_path, domain_id):
             if log.is_file() and 'simulator:' in log.read_text() and (out / 'bag').exists():
                 break
             time.sleep(0.2)
-        time.sleep(4.0)
+        # interrupt in flight: once the sim time has passed 3 s (a flight, not a start-up)
+        while time.monotonic() < deadline + 120 and clock[0] < 3.0:
+            executor.spin_once(timeout_sec=0.1)
+        assert clock[0] >= 3.0, 'the flight did not start'
         proc.send_signal(signal.SIGINT)
         _, stderr = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
             proc.kill()
+        executor.shutdown()
+        listener.destroy_node()
     assert proc.returncode == 130, stderr[-2000:]
     assert 'interrupted' in stderr
     bag = read_bag(out / 'bag')
     assert len(bag['/sim/relative_pose']) > 10
-    time.sleep(0.5)
+    end = time.monotonic() + 10.0  # a loaded machine reaps the stopped graph late
+    while time.monotonic() < end and _processes_on_domain(domain_id):
+        time.sleep(0.2)
     assert _processes_on_domain(domain_id) == [], 'processes left behind'
     # The summary tells the sim time reached, not the 600 s asked for (issue 18).
     import json
