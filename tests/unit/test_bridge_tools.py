@@ -32,7 +32,10 @@ def test_fly_graph_has_two_bridges_on_different_ultrasound_frequencies(tmp_path)
     args = fly.build_parser().parse_args(['--front-ip', '10.0.0.11', '--rear-ip', '10.0.0.12',
                                           '--allow-non-loopback', '--relative-state', 'camera'])
     specs = {s.name: s for s in flight_specs(fly.flight_options(args))}
-    assert set(specs) == {'front_bridge', 'rear_bridge', 'front_autopilot', 'rear_controller'}
+    assert set(specs) == {'front_bridge', 'rear_bridge', 'front_autopilot', 'rear_controller',
+                          'safety_supervisor'}
+    # the supervisor does the formation take-off and landing (issue 18); camera: its estimator
+    assert params(specs['safety_supervisor'])['estimator_enabled'] == 'true'
     front, rear = params(specs['front_bridge']), params(specs['rear_bridge'])
     assert (front['drone_ip'], rear['drone_ip']) == ('10.0.0.11', '10.0.0.12')
     assert (front['ultrasound_freq'], rear['ultrasound_freq']) == ('8', '7')
@@ -80,6 +83,8 @@ def test_over_wire_replaces_the_simulator_by_the_emulator_and_two_bridges(tmp_pa
     emulator = params(specs[1])
     assert emulator['clock'] == 'sim' and emulator['drone_ips'] == "['127.0.0.2','127.0.0.3']"
     assert emulator['wait_for_controllers'] == "['front','rear']"
+    # on the ground at the start, simulated on past the scenario for the formation landing
+    assert emulator['start_landed'] == 'true' and float(emulator['run_on_s']) > 0
     for spec in specs[2:4]:
         p = params(spec)
         assert p['use_sim_time'] == 'true' and 'allow_non_loopback' not in p

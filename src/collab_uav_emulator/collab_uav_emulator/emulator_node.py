@@ -89,8 +89,15 @@ class EmulatorConfig:
                                             read_only=True)
     startup_timeout_s: float = param(60.0, 'start anyway after this wall time', unit='s',
                                      low=0.1, high=600.0, read_only=True)
-    duration_s: float = param(0.0, 'stop the simulation after this time (0: never)', unit='s',
-                              low=0.0, high=1e6, read_only=True)
+    duration_s: float = param(0.0, 'the flight\'s sim time (0: unlimited): the simulation stops '
+                              'at duration_s + run_on_s', unit='s', low=0.0, high=1e6,
+                              read_only=True)
+    run_on_s: float = param(0.0, 'keep simulating this long after duration_s (the formation '
+                            'landing at the end of an over-the-wire mission)', unit='s', low=0.0,
+                            high=600.0, read_only=True)
+    start_landed: bool = param(False, 'start both UAVs on the ground even when the scenario '
+                               'starts airborne (an over-the-wire mission takes off as a '
+                               'formation; docs/bridge.md)', read_only=True)
     diagnostics_period_s: float = param(1.0, 'diagnostics period', unit='s', low=0.05,
                                         high=60.0)
     third_party: list[str] = param([], "commands no bridge sent (case #23): "
@@ -135,6 +142,36 @@ class EmulatorConfig:
         return sorted(out)
 
 
+def landed_scenario(scenario):
+    """``scenario`` started on the ground, taking off to its initial height (None stays None)."""
+    if scenario is None or not scenario.initial_airborne:
+        return scenario
+    import dataclasses
+    overrides = dict(scenario.sim_overrides)
+    vehicle = dict(overrides.get('vehicle', {}))
+    vehicle.setdefault('takeoff_altitude', scenario.initial_height_m)
+    overrides['vehicle'] = vehicle
+    return dataclasses.replace(scenario, initial_airborne=False, sim_overrides=overrides)
+
+
+def scenario_json(scenario, seed: int, duration_s: float, control_period_s: float) -> str:
+    """``/sim/scenario`` of an emulated run: the simulator node's keys, mode ``realtime``."""
+    import json
+    sc = scenario
+    info = {'name': sc.name if sc else None, 'description': sc.description if sc else '',
+            'paper': sc.paper if sc else {}, 'seed': seed,
+            'duration_s': duration_s or (sc.duration_s if sc else 0.0), 'mode': 'realtime',
+            'front_state': sc.front_state if sc else None,
+            'relative_state': sc.relative_state if sc else None,
+            'relative_reference_m': list(sc.relative_reference_m) if sc else None,
+            'control_period_s': control_period_s, 'over_wire': True}
+    return json.dumps(info, sort_keys=True)
+
+
+#: clock wall: a sample stamped this much older than now means the simulation fell behind [s]
+WALL_SLIP_S = 0.05
+
+
 class EmulatorNode(Node):
     """Thin adapter: :class:`EmulatorRunner` → truth, mocap, references and diagnostics."""
 
@@ -144,7 +181,9 @@ class EmulatorNode(Node):
         c = self.config
         self.scenario = load_scenario(c.scenario) if c.scenario else None
         seed = c.seed if c.seed >= 0 else (self.scenario.seed if self.scenario else 0)
-        self.sim, self.sim_config = build_simulation(self.scenario, c.sim_config_file, seed)
+        self.sim, self.sim_config = build_simulation(
+            landed_scenario(self.scenario) if c.start_landed else self.scenario,
+            c.sim_config_file, seed)
         names = list(self.sim.names)
         vehicles = list(c.vehicles[:len(c.drone_ips)])
         for name in vehicles:
@@ -180,6 +219,12 @@ class EmulatorNode(Node):
                                                             qos.COMMAND)
         self.diag_pub = self.create_publisher(conversions.DiagnosticArray, '/diagnostics',
                                               qos.STATE)
+        # What the simulator says about its scenario (latched), so reports of over-the-wire
+        # runs name it and compare with the paper.
+        from std_msgs.msg import String
+        self.scenario_pub = self.create_publisher(String, '/sim/scenario', qos.LATCHED)
+        self.scenario_pub.publish(String(data=scenario_json(
+            self.scenario, seed, c.duration_s, self.sim_config.physics.control_period)))
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.clock_pub = None
         if c.clock == 'sim':
@@ -256,15 +301,20 @@ class EmulatorNode(Node):
         self.clock_pub.publish(self._clock_msg(
             clock=conversions.seconds_to_stamp(self.runner.sim_now())))
 
-    def stamp_s(self, sim_time: float) -> float:
-        """Header stamp of sim time ``sim_time``: itself (clock sim) or its wall-clock time."""
+    def stamp_s(self, sim_time: float, current: bool = False) -> float:
+        """Header stamp of sim time ``sim_time``: itself (clock sim) or its wall-clock time;
+        ``current``: ``sim_time`` is the simulation's present (truth, a sensor sample)."""
         if self.config.clock == 'sim':
             return sim_time
         if self.runner.t0 is None:
             return self.get_clock().now().nanoseconds * 1e-9
+        ros_now = self.get_clock().now().nanoseconds * 1e-9
         if self._epoch_s is None:
-            ros_now = self.get_clock().now().nanoseconds * 1e-9
             self._epoch_s = ros_now - (time.monotonic() - self.runner.t0)
+        elif current and ros_now - (self._epoch_s + sim_time) > WALL_SLIP_S:
+            # The simulation fell behind the wall clock (a loaded machine): the emulated world
+            # runs slow, it is not stale; re-anchor so its stamps stay current, and monotonic.
+            self._epoch_s = ros_now - sim_time
         return self._epoch_s + sim_time
 
     # ------------------------------------------------------------------ simulator thread
@@ -288,11 +338,12 @@ class EmulatorNode(Node):
     def _publish_truth(self, record: TruthRecord) -> None:
         c = self.config
         self._inject_due(record.time)
-        if c.duration_s and record.time >= c.duration_s and not self._done:
+        if c.duration_s and record.time >= c.duration_s + c.run_on_s and not self._done:
             self._done = True
-            self.get_logger().info(f'duration {c.duration_s} s reached: simulation stops')
+            self.get_logger().info(f'duration {c.duration_s} s (+ {c.run_on_s} s run-on) '
+                                   'reached: simulation stops')
             self.runner._stop.set()
-        t = self.stamp_s(record.time)
+        t = self.stamp_s(record.time, current=True)
         truth = record.truth
         for i, name in enumerate(self.sim.names):
             self.truth_pubs[name].publish(sm.pose_msg(t, 'map', truth.uav_position[i],
@@ -308,7 +359,7 @@ class EmulatorNode(Node):
             return
         try:
             self.mocap_pubs[sample.uav].publish(sm.pose_msg(
-                self.stamp_s(sample.stamp), 'map', sample.data['position'],
+                self.stamp_s(sample.stamp, current=True), 'map', sample.data['position'],
                 sample.data['orientation']))
         except Exception:  # noqa: BLE001 - see _on_step
             if self.context.ok():

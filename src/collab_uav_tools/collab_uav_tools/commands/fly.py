@@ -5,8 +5,10 @@
     collab-uav fly --front-ip A --rear-ip B [--allow-non-loopback] [--relative-state mocap|camera]
 
 Starts two bridges (``/front`` on ultrasound frequency 8, ``/rear`` on 7, as the paper) in place
-of the simulator, the front autopilot and the rear relative controller, on the wall clock (no
-``/clock``). The operator moves ``/front/reference`` (``collab-uav teleop``). Real drones have
+of the simulator, the front autopilot, the rear relative controller and the formation safety
+supervisor, on the wall clock (no ``/clock``). The operator moves ``/front/reference`` and takes
+the formation off and lands it (``/formation/takeoff``, ``/formation/land``: the supervisor sends
+both drones' commands; ``collab-uav teleop``'s ``t`` and ``l``; docs/safety.md). Real drones have
 addresses outside 127.0.0.0/8: ``--allow-non-loopback`` is then required (docs/bridge.md).
 """
 from __future__ import annotations

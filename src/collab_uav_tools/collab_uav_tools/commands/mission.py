@@ -45,7 +45,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help='ROS_DOMAIN_ID of the run (default: $ROS_DOMAIN_ID, else 42)')
     parser.add_argument('--over-wire', action='store_true',
                         help='fly through emulated AR.Drones and two ardrone_bridge processes '
-                        'speaking the real protocol on loopback (real time)')
+                        'speaking the real protocol on loopback (real time; the drones take '
+                        'off and land as a formation, with the safety supervisor)')
     parser.add_argument('--front-ip', metavar='ADDR', help='--over-wire: loopback address of '
                         'the emulated front drone (default 127.0.0.2)')
     parser.add_argument('--rear-ip', metavar='ADDR', help='--over-wire: loopback address of '
@@ -132,6 +133,10 @@ class Progress:
         else:
             print(line, file=sys.stderr, flush=True)
 
+    def flight_wall(self) -> float | None:
+        """Wall time since the first /clock [s] (None before it)."""
+        return None if self.started_wall is None else time.monotonic() - self.started_wall
+
     def done(self) -> bool:
         return self.complete or self.sim_time >= self.duration_s - 1e-6
 
@@ -190,7 +195,8 @@ def run(argv: list[str]) -> int:
             specs = over_wire_specs(scenario, out, options, duration, seed)
         else:
             specs = graph_specs(scenario, out, options, duration, seed)
-        if options.safety or scenario.faults:
+        # over the wire, the supervisor also takes the formation off and lands it
+        if options.safety or scenario.faults or options.over_wire:
             from collab_uav_tools.specs.safety import safety_specs
             specs += safety_specs(scenario, over_wire=options.over_wire)
         from collab_uav_sim.faults import kills
@@ -202,6 +208,10 @@ def run(argv: list[str]) -> int:
     print(f'  {duration:g} s of sim time, seed {seed}, domain {env["ROS_DOMAIN_ID"]}, '
           f'output {out}', file=sys.stderr)
     progress = Progress(duration, args.quiet)
+    pilot = None
+    if args.over_wire:
+        from collab_uav_tools.pilot import FormationPilot
+        pilot = FormationPilot(progress.node)
     graph = Graph(specs, out / 'logs', base_env=env)
     status = 0
     wall_start = time.monotonic()
@@ -210,6 +220,8 @@ def run(argv: list[str]) -> int:
         graph.start()
         while not progress.done():
             progress.spin(0.1)
+            if pilot is not None:
+                pilot.step(progress.sim_time)
             while pending_kills and progress.sim_time >= pending_kills[0][0]:
                 t_kill, victim = pending_kills.pop(0)
                 print(f'\nfault: kill -9 {victim} at t={progress.sim_time:.2f} s '
@@ -220,12 +232,20 @@ def run(argv: list[str]) -> int:
                 raise GraphError(f'the simulation made no progress for {STALL_LIMIT_S:.0f} s '
                                  f'(sim time {progress.sim_time:.2f} s); see {out / "logs"}:\n'
                                  + graph.tail('simulator'))
-        progress.show(end='\n')
-        flight_wall = (time.monotonic() - progress.started_wall
-                       if progress.started_wall is not None else None)
+        if not args.quiet:
+            progress.show(end='\n')
+        flight_wall = progress.flight_wall()
+        if pilot is not None:
+            landed = pilot.land(progress.spin)
+            if not (pilot.both_airborne() and landed):
+                raise GraphError(f'formation take-off and landing: airborne {pilot.airborne}, '
+                                 f'at the end {pilot.states} (supervisor: {pilot.note or "-"}); '
+                                 f'see {out / "logs"}')
         time.sleep(0.3)  # let the last messages reach the recorder
     except KeyboardInterrupt:
-        print('\ninterrupted: stopping the graph and closing the bag', file=sys.stderr)
+        flight_wall = progress.flight_wall()
+        print(f'\ninterrupted at sim time {progress.sim_time:.2f} s of {duration:g} s: stopping '
+              'the graph and closing the bag', file=sys.stderr)
         status = 130
     except GraphError as err:
         print(f'\ncollab-uav mission: error: {err}', file=sys.stderr)
@@ -237,8 +257,13 @@ def run(argv: list[str]) -> int:
     wall = time.monotonic() - wall_start
     bag = out / 'bag'
     if (bag / 'metadata.yaml').is_file():
-        print(f'bag: {bag}  ({wall:.1f} s wall, {duration / max(wall, 1e-9):.1f}x real time '
-              'including start-up)', file=sys.stderr)
+        # the sim time reached, not the scenario's duration: an interrupted run flew less
+        print(f'bag: {bag}  (sim {progress.sim_time:.2f} s of {duration:g} s in {wall:.1f} s '
+              f'wall, {progress.sim_time / max(wall, 1e-9):.1f}x real time including start-up)',
+              file=sys.stderr)
+        if not args.no_report and status == 130:
+            print(f'report: not made for an interrupted run; `collab-uav report {out}` makes '
+                  f'the report of the {progress.sim_time:.2f} s flown', file=sys.stderr)
         if not args.no_report and status == 0:
             from collab_uav_tools.bag_reader import BagError
             from collab_uav_tools.report import ReportError, markdown_report, report_bag
@@ -259,6 +284,8 @@ def run(argv: list[str]) -> int:
         'duration_s': duration, 'over_wire': bool(args.over_wire),
         'mode': 'realtime' if (args.realtime or args.over_wire) else scenario.mode,
         'status': status, 'exit_codes': codes, 'wall_s_total': round(wall, 3),
+        'interrupted': status == 130, 'sim_time_s': round(progress.sim_time, 3),
+        'formation': None if pilot is None else pilot.summary(),
         # sim time over wall time from the first /clock to the end: the graph's speed
         'flight_wall_s': None if flight_wall is None else round(flight_wall, 3),
         'real_time_factor': (None if not flight_wall else

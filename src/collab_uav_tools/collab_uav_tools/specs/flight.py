@@ -64,4 +64,9 @@ def flight_specs(options: FlightOptions) -> list[ProcessSpec]:
         '-p', f'state_source:={options.relative_state}',
         '-p', 'relative_reference_m:=' + _list(options.relative_reference),
         *no_deadline(options.relative_state)]))
+    # The supervisor turns the operator's formation take-off and landing into both drones'
+    # commands and lands both when either is not airborne in time (docs/safety.md).
+    specs.append(ProcessSpec('safety_supervisor', executable('safety_supervisor'), [
+        '--params-file', str(config_path('safety_supervisor')),
+        '-p', f'estimator_enabled:={"true" if camera else "false"}']))
     return specs

@@ -7,6 +7,13 @@ addresses) and two ``ardrone_bridge`` processes speaking the real protocol to it
 ``/clock`` (real-time pace) and stamps truth, motion capture and references with sim time; the
 bridges stamp their messages from the same ``/clock``; every watchdog is on the steady clock.
 
+Take-off and landing: the emulated drones start on the ground (``start_landed``) and the
+mission takes them off and lands them as a formation (``collab_uav_tools.pilot.FormationPilot``:
+the mission is the operator, publishing ``/formation/takeoff`` once the simulation runs and
+``/formation/land`` at the end of the scenario; the safety supervisor, always part of an
+over-the-wire mission, sends both drones' commands). The emulator simulates ``LANDING_RUN_ON_S`` past the scenario's
+duration for the landing; the report measures the scenario's duration only.
+
 Start-up: the emulated drones answer navdata triggers only once both controllers have sent a
 first ``cmd_vel`` (hover counts), and the simulation starts when both bridges finished their
 handshake; until then the emulator re-publishes the initial motion capture, so the controllers
@@ -26,6 +33,8 @@ from collab_uav_tools.specs.mission import MissionOptions, graph_specs
 
 DEFAULT_FRONT_IP = '127.0.0.2'
 DEFAULT_REAR_IP = '127.0.0.3'
+#: the emulator simulates this long after the scenario's end, for the formation landing [s]
+LANDING_RUN_ON_S = 30.0
 
 
 def over_wire_specs(scenario: Scenario, out: Path, options: MissionOptions,
@@ -41,6 +50,8 @@ def over_wire_specs(scenario: Scenario, out: Path, options: MissionOptions,
     emulator = emulator_spec([front_ip, rear_ip], ['front', 'rear'], EmulatorOptions(
         seed=seed, camera=camera, camera_rate_hz=30.0, scenario=scenario.source), extra=[
         '-p', 'clock:=sim', '-p', f'duration_s:={float(duration_s)}',
+        '-p', f'run_on_s:={LANDING_RUN_ON_S}', '-p', 'start_landed:=true',
+        '-p', 'diagnostics_period_s:=0.25',
         '-p', "wait_for_controllers:=['front','rear']"])
     locks = Path(out) / 'bridge_locks'
     bridges = [bridge_spec('front', front_ip, False, locks, video=False, use_sim_time=True),
