@@ -42,8 +42,25 @@ def config_path(name: str) -> Path:
     rel = name if name.endswith(('.yaml', '.yml')) else name + '.yaml'
     path = config_dir() / rel
     if not path.is_file():
-        raise ConfigError(f'configuration file not found: {path}', source=str(path))
+        raise ConfigError('configuration file not found', source=str(path))
     return path
+
+
+def resolve_path(path_or_name: str | os.PathLike[str]) -> Path:
+    """An existing file's path, or a configuration file's by name (``'lqr'``, ``'scenarios/x'``).
+
+    Raises
+    ------
+    ConfigError
+        If the file does not exist.
+    """
+    path = Path(path_or_name)
+    if path.is_file():
+        return path
+    text = str(path_or_name)
+    if os.sep in text.replace('scenarios/', '', 1) or path.is_absolute():
+        raise ConfigError('configuration file not found', source=str(path))
+    return config_path(text)
 
 
 def load_yaml(path_or_name: str | os.PathLike[str]) -> dict[str, Any]:
@@ -54,12 +71,7 @@ def load_yaml(path_or_name: str | os.PathLike[str]) -> dict[str, Any]:
     ConfigError
         If the file is missing, is not valid YAML, or its top level is not a mapping.
     """
-    path = Path(path_or_name)
-    if not path.is_file():
-        text = str(path_or_name)
-        if os.sep in text.replace('scenarios/', '', 1) or path.is_absolute():
-            raise ConfigError(f'configuration file not found: {path}', source=str(path))
-        path = config_path(text)
+    path = resolve_path(path_or_name)
     try:
         with open(path, encoding='utf-8') as stream:
             data = yaml.safe_load(stream)

@@ -12,6 +12,7 @@ class ConfigError(ValueError):
     def __init__(self, message: str, *, source: str | None = None, key: str | None = None):
         self.source = source
         self.key = key
+        self.detail = message
         where = ''
         if source is not None and key is not None:
             where = f'{source}: key {key!r}: '
@@ -20,3 +21,10 @@ class ConfigError(ValueError):
         elif key is not None:
             where = f'key {key!r}: '
         super().__init__(where + message)
+
+    @classmethod
+    def from_error(cls, err: ConfigError) -> ConfigError:
+        """``err`` (same file, key and message) as this subclass, e.g. a reader's own error type."""
+        if isinstance(err, cls):
+            return err
+        return cls(err.detail, source=err.source, key=err.key)
