@@ -288,45 +288,45 @@ def _write(tmp_path: Path, data) -> Path:
 
 def test_model_missing_key_error_names_the_key(tmp_path, model_dict):
     del model_dict["axes"]["x"]["A"]
-    with pytest.raises(ModelError, match=r"axes\.x: missing key 'A'"):
+    with pytest.raises(ModelError, match=r"key 'axes\.x\.A': missing"):
         load_model(_write(tmp_path, model_dict))
     d2 = yaml.safe_load(default_model_path().read_text(encoding="utf-8"))
     del d2["ts"]
-    with pytest.raises(ModelError, match="missing key 'ts'"):
+    with pytest.raises(ModelError, match="key 'ts': missing"):
         model_from_dict(d2)
 
 
 def test_model_wrong_shape_error_names_the_key(model_dict):
     model_dict["axes"]["y"]["B"] = [[0.0], [1.0]]
-    with pytest.raises(ModelError, match=r"axes\.y\.B: expected shape \(4, 1\)"):
+    with pytest.raises(ModelError, match=r"key 'axes\.y\.B': expected a list of 4 lists of 1 numbers"):
         model_from_dict(model_dict)
 
 
 def test_model_nan_error_names_the_key(model_dict):
     bad = copy.deepcopy(model_dict)
     bad["axes"]["z"]["A"][1][1] = float("nan")
-    with pytest.raises(ModelError, match=r"axes\.z\.A: contains NaN"):
+    with pytest.raises(ModelError, match=r"key 'axes\.z\.A\[1\]\[1\]': must be finite"):
         model_from_dict(bad)
     bad = copy.deepcopy(model_dict)
     bad["axes"]["x"]["tf"]["c"] = float("nan")
-    with pytest.raises(ModelError, match=r"axes\.x\.tf\.c: value must be finite"):
+    with pytest.raises(ModelError, match=r"key 'axes\.x\.tf\.c': must be finite"):
         model_from_dict(bad)
 
 
 def test_model_rejects_matrices_inconsistent_with_transfer_functions(model_dict):
     model_dict["axes"]["x"]["tf"]["g"] = 2.0 * model_dict["axes"]["x"]["tf"]["g"]
-    with pytest.raises(ModelError, match=r"axes\.x\.A disagrees with axes\.x\.tf"):
+    with pytest.raises(ModelError, match=r"key 'axes\.x\.A': disagrees with axes\.x\.tf"):
         model_from_dict(model_dict)
 
 
 def test_model_file_errors_are_typed(tmp_path):
-    with pytest.raises(ModelError, match="cannot read"):
+    with pytest.raises(ModelError, match="absent.yaml: configuration file not found"):
         load_model(tmp_path / "absent.yaml")
     p = tmp_path / "bad.yaml"
     p.write_text("axes: [unclosed", encoding="utf-8")
     with pytest.raises(ModelError, match="not valid YAML"):
         load_model(p)
-    with pytest.raises(ModelError, match="top level"):
+    with pytest.raises(ModelError, match="expected a mapping, got a list"):
         model_from_dict([1, 2])
 
 
@@ -338,11 +338,11 @@ def test_weights_validation_names_the_key():
         weights_from_dict(bad)
     bad = copy.deepcopy(good)
     bad["front"]["z"]["Q"] = [3.0, 1.0, 1.0]
-    with pytest.raises(LqrDesignError, match=r"front\.z\.Q: expected a list of 2"):
+    with pytest.raises(LqrDesignError, match=r"key 'front\.z\.Q': expected a list of 2"):
         weights_from_dict(bad)
     bad = copy.deepcopy(good)
     bad["front"]["x"]["R"] = 0.0
-    with pytest.raises(LqrDesignError, match=r"front\.x\.R: must be > 0"):
+    with pytest.raises(LqrDesignError, match=r"key 'front\.x\.R': must be > 0"):
         weights_from_dict(bad)
 
 
@@ -401,16 +401,16 @@ def test_gains_cli_help_exits_0(capsys):
     assert "Table" in capsys.readouterr().out
 
 
-def test_gains_cli_bad_model_file_exits_1(tmp_path, capsys):
-    assert gains_cli.run(["--model", str(tmp_path / "none.yaml")]) == 1
-    assert "cannot read" in capsys.readouterr().err
+def test_gains_cli_bad_model_file_exits_2(tmp_path, capsys):
+    assert gains_cli.run(["--model", str(tmp_path / "none.yaml")]) == 2
+    assert "none.yaml: configuration file not found" in capsys.readouterr().err
 
 
 def test_simulator_layout_blocks_must_agree_with_axis_tf(model_dict):
     # The simulator reads pitch/roll/...; the LQR reads axes.*: they must not drift apart.
     assert model_dict["roll"]["num"][1] == pytest.approx(-model_dict["axes"]["y"]["tf"]["b0"])
     model_dict["roll"]["num"][1] *= 1.1
-    with pytest.raises(ModelError, match="roll disagrees"):
+    with pytest.raises(ModelError, match="key 'roll': disagrees"):
         model_from_dict(model_dict)
 
 

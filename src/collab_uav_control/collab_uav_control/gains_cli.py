@@ -18,8 +18,9 @@ from typing import NoReturn
 
 import numpy as np
 
-from collab_uav_control.lqr_design import LqrDesignError, design_gains, load_lqr_weights
-from collab_uav_control.model import ModelError, load_model
+from collab_uav_common.errors import ConfigError
+from collab_uav_control.lqr_design import design_gains, load_lqr_weights
+from collab_uav_control.model import load_model
 from collab_uav_control.paper_convention import AXES, VEHICLES, paper_gains, to_paper_convention
 
 __all__ = ["run", "compute_paper_convention_gains", "main"]
@@ -82,9 +83,9 @@ def run(argv: Sequence[str]) -> int:
         return 2
     try:
         gains = compute_paper_convention_gains(args.model, args.weights)
-    except (ModelError, LqrDesignError) as exc:
-        print(f"collab-uav gains: {exc}", file=sys.stderr)
-        return 1
+    except ConfigError as exc:  # ModelError, LqrDesignError: a bad file, named with its key
+        print(f"collab-uav gains: configuration error: {exc}", file=sys.stderr)
+        return 2
     table = paper_gains()
     worst = max(float(np.max(np.abs(gains[v][a] - table[v][a]))) for v in VEHICLES for a in AXES)
     if args.json:

@@ -16,14 +16,15 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import control
 import numpy as np
 import scipy.linalg
-import yaml
+from collab_uav_common import schema
+from collab_uav_common.config import config_dir, load_yaml
+from collab_uav_common.errors import ConfigError
 
 from collab_uav_control.model import ArdroneModel
 
@@ -46,8 +47,11 @@ VEHICLES: tuple[str, ...] = ("front", "rear")
 AXES: tuple[str, ...] = ("x", "y", "z")
 
 
-class LqrDesignError(ValueError):
-    """Bad weights, bad matrices, or a Riccati equation with no stabilising solution."""
+class LqrDesignError(ConfigError):
+    """Bad weights, bad matrices, or a Riccati equation with no stabilising solution.
+
+    A ConfigError: the weights come from a file, and every design failure is one of its values.
+    """
 
 
 @dataclass(frozen=True)
@@ -88,70 +92,56 @@ class LqrWeights:
 
 
 def default_weights_path() -> Path:
-    """Path of config/lqr.yaml inside the collab_uav_common package."""
-    return Path(str(resources.files("collab_uav_common") / "config" / "lqr.yaml"))
+    """Path of ``lqr.yaml`` in the configuration folder (``$COLLAB_UAV_CONFIG_DIR`` or packaged)."""
+    return config_dir() / "lqr.yaml"
 
 
-def _number(value: Any, where: str) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError) as exc:
-        raise LqrDesignError(f"{where}: expected a number, got {value!r}") from exc
-    if not math.isfinite(x):
-        raise LqrDesignError(f"{where}: must be finite, got {x}")
-    return x
+def _axis_schema(n_states: int) -> schema.Mapping:
+    return schema.Mapping({
+        "Q": schema.Field(schema.Sequence(schema.Number(low=0.0), length=n_states)),
+        "R": schema.Field(schema.Number(above=0.0)),
+    })
 
 
-def weights_from_dict(data: Mapping[str, Any]) -> LqrWeights:
+#: lqr.yaml: ``{front|rear: {x|y|z: {Q: [...], R: r}}}``; Q has 4 entries (x/y) or 2 (z), >= 0.
+WEIGHTS_SCHEMA = schema.Mapping({
+    vehicle: schema.Field(schema.Mapping({
+        axis: schema.Field(_axis_schema(2 if axis == "z" else 4)) for axis in AXES
+    })) for vehicle in VEHICLES
+})
+
+
+def weights_from_dict(data: Mapping[str, Any], source: str | None = None) -> LqrWeights:
     """Validate the parsed lqr.yaml: ``{front|rear: {x|y|z: {Q: [...], R: r}}}``.
 
     Raises:
-        LqrDesignError: missing key, wrong Q length (4 for x/y, 2 for z), negative Q
-            entry, R <= 0 or a non-finite number; the message names the key.
+        LqrDesignError: missing or unknown key, wrong Q length (4 for x/y, 2 for z), negative
+            Q entry, R <= 0 or a non-finite number; the message names ``source`` and the key.
     """
-    if not isinstance(data, Mapping):
-        raise LqrDesignError("lqr weights: top level must be a mapping")
-    out: dict[str, dict[str, AxisWeights]] = {}
-    for vehicle in VEHICLES:
-        if vehicle not in data or not isinstance(data[vehicle], Mapping):
-            raise LqrDesignError(f"lqr weights: missing mapping {vehicle!r}")
-        out[vehicle] = {}
-        for axis in AXES:
-            where = f"{vehicle}.{axis}"
-            entry = data[vehicle].get(axis)
-            if not isinstance(entry, Mapping):
-                raise LqrDesignError(f"lqr weights: missing mapping {where!r}")
-            for key in ("Q", "R"):
-                if key not in entry:
-                    raise LqrDesignError(f"lqr weights: missing key {where}.{key}")
-            q_raw = entry["Q"]
-            n = 2 if axis == "z" else 4
-            if not isinstance(q_raw, (list, tuple)) or len(q_raw) != n:
-                raise LqrDesignError(f"{where}.Q: expected a list of {n} numbers, got {q_raw!r}")
-            q = tuple(_number(v, f"{where}.Q[{i}]") for i, v in enumerate(q_raw))
-            if any(v < 0.0 for v in q):
-                raise LqrDesignError(f"{where}.Q: entries must be >= 0, got {q}")
-            r = _number(entry["R"], f"{where}.R")
-            if r <= 0.0:
-                raise LqrDesignError(f"{where}.R: must be > 0, got {r}")
-            out[vehicle][axis] = AxisWeights(q, r)
-    return LqrWeights(out)
+    try:
+        checked = schema.validate(WEIGHTS_SCHEMA, data, source)
+    except ConfigError as err:
+        raise LqrDesignError.from_error(err) from None
+    return LqrWeights({
+        vehicle: {axis: AxisWeights(tuple(entry["Q"]), entry["R"])
+                  for axis, entry in axes.items()}
+        for vehicle, axes in checked.items()
+    })
 
 
 def load_lqr_weights(path: str | Path | None = None) -> LqrWeights:
-    """Load config/lqr.yaml (paper Tables 1 and 2) or ``path``.
+    """Load ``lqr.yaml`` of the configuration folder (paper Tables 1 and 2) or ``path``.
 
     Raises:
-        LqrDesignError: unreadable file, invalid YAML or invalid content.
+        LqrDesignError: missing or unreadable file, invalid YAML or invalid content (a
+            ConfigError naming the file and the key).
     """
     p = Path(path) if path is not None else default_weights_path()
     try:
-        data = yaml.safe_load(p.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise LqrDesignError(f"cannot read LQR weights {p}: {exc}") from exc
-    except yaml.YAMLError as exc:
-        raise LqrDesignError(f"LQR weights {p} are not valid YAML: {exc}") from exc
-    return weights_from_dict(data)
+        data = load_yaml(p)
+    except ConfigError as err:
+        raise LqrDesignError.from_error(err) from None
+    return weights_from_dict(data, str(p))
 
 
 def _check_ab(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -54,15 +54,16 @@ Transfer functions the matrices come from (code convention, s in rad/s):
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
+
+from collab_uav_common.config import config_dir, load_yaml
+from collab_uav_common.errors import ConfigError
+from collab_uav_common.model_file import model_from_mapping
 
 __all__ = [
     "ModelError",
@@ -81,7 +82,7 @@ __all__ = [
 _CONSISTENCY_RTOL = 1e-6
 
 
-class ModelError(ValueError):
+class ModelError(ConfigError):
     """The model file is missing a key, has a wrong shape, a non-finite number, etc."""
 
 
@@ -266,70 +267,22 @@ class ArdroneModel:
 
 
 def default_model_path() -> Path:
-    """Path of config/ardrone_model.yaml inside the collab_uav_common package."""
-    return Path(str(resources.files("collab_uav_common") / "config" / "ardrone_model.yaml"))
+    """Path of ``ardrone_model.yaml`` in the configuration folder (``$COLLAB_UAV_CONFIG_DIR``
+    or the packaged one)."""
+    return config_dir() / "ardrone_model.yaml"
 
 
-def _get(d: Mapping[str, Any], key: str, where: str) -> Any:
-    if not isinstance(d, Mapping):
-        raise ModelError(f"{where}: expected a mapping, got {type(d).__name__}")
-    if key not in d:
-        raise ModelError(f"{where}: missing key {key!r}")
-    return d[key]
-
-
-def _finite_float(value: Any, where: str) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError) as exc:
-        raise ModelError(f"{where}: expected a number, got {value!r}") from exc
-    if not math.isfinite(x):
-        raise ModelError(f"{where}: value must be finite, got {x}")
-    return x
-
-
-def _matrix(value: Any, shape: tuple[int, int], where: str) -> np.ndarray:
-    try:
-        m = np.array(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ModelError(f"{where}: not a numeric matrix: {exc}") from exc
-    if m.shape != shape:
-        raise ModelError(f"{where}: expected shape {shape}, got {m.shape}")
-    if not np.all(np.isfinite(m)):
-        raise ModelError(f"{where}: contains NaN or infinite entries")
-    return m
-
-
-def _str_list(value: Any, n: int, where: str) -> tuple[str, ...]:
-    if not isinstance(value, (list, tuple)) or len(value) != n:
-        raise ModelError(f"{where}: expected a list of {n} strings, got {value!r}")
-    return tuple(str(v) for v in value)
-
-
-def _tf_floats(tf: Mapping[str, Any], keys: tuple[str, ...], where: str) -> dict[str, float]:
-    return {k: _finite_float(_get(tf, k, where), f"{where}.{k}") for k in keys}
-
-
-def _axis_from_dict(name: str, d: Mapping[str, Any]) -> AxisModel:
+def _axis_from_dict(name: str, d: Mapping[str, Any], source: str | None) -> AxisModel:
+    """The axis model of a validated ``axes.<name>`` block (:mod:`collab_uav_common.model_file`)."""
     where = f"axes.{name}"
-    n = 2 if name == "z" else 4
-    names = _str_list(_get(d, "state_names", where), n, f"{where}.state_names")
-    units = _str_list(_get(d, "state_units", where), n, f"{where}.state_units")
-    input_name = str(_get(d, "input_name", where))
-    input_unit = str(_get(d, "input_unit", where))
-    a = _matrix(_get(d, "A", where), (n, n), f"{where}.A")
-    b = _matrix(_get(d, "B", where), (n, 1), f"{where}.B")
-    tf = _get(d, "tf", where)
-    if not isinstance(tf, Mapping):
-        raise ModelError(f"{where}.tf: expected a mapping")
+    a = np.array(d["A"], dtype=float)
+    b = np.array(d["B"], dtype=float)
+    p = d["tf"]
     if name == "z":
-        p = _tf_floats(tf, ("a", "b0", "b1"), f"{where}.tf")
         a_ref, b_ref = vertical_axis_matrices(p["a"], p["b0"], p["b1"])
     else:
-        p = _tf_floats(tf, ("a0", "a1", "b0", "b1", "c", "g", "attitude_state_scale"),
-                       f"{where}.tf")
         if p["attitude_state_scale"] <= 0.0:
-            raise ModelError(f"{where}.tf.attitude_state_scale: must be > 0")
+            raise ModelError("must be > 0", source=source, key=f"{where}.tf.attitude_state_scale")
         a_ref, b_ref = horizontal_axis_matrices(
             p["a0"], p["a1"], p["b0"], p["b1"], p["c"], p["g"], p["attitude_state_scale"]
         )
@@ -338,42 +291,37 @@ def _axis_from_dict(name: str, d: Mapping[str, Any]) -> AxisModel:
     for label, m, ref in (("A", a, a_ref), ("B", b, b_ref)):
         if not np.allclose(m, ref, rtol=_CONSISTENCY_RTOL, atol=1e-9):
             raise ModelError(
-                f"{where}.{label} disagrees with {where}.tf (regenerate with "
-                "`python -m collab_uav_control.identification --write`)"
-            )
-    return AxisModel(name, names, units, input_name, input_unit, a, b, dict(tf))
+                f"disagrees with {where}.tf (regenerate with "
+                "`python -m collab_uav_control.identification --write`)",
+                source=source, key=f"{where}.{label}")
+    return AxisModel(name, tuple(d["state_names"]), tuple(d["state_units"]), d["input_name"],
+                     d["input_unit"], a, b, dict(p))
 
 
-def model_from_dict(data: Mapping[str, Any]) -> ArdroneModel:
+def model_from_dict(data: Mapping[str, Any], source: str | None = None) -> ArdroneModel:
     """Build and validate an :class:`ArdroneModel` from the parsed YAML mapping.
 
     Raises:
-        ModelError: naming the offending key on a missing key, wrong shape or NaN.
+        ModelError: naming ``source`` and the offending key on a missing or unknown key, a wrong
+            shape or type, NaN, or A/B that disagree with the tf parameters.
     """
-    if not isinstance(data, Mapping):
-        raise ModelError("model file: top level must be a mapping")
-    ts = _finite_float(_get(data, "ts", "model"), "ts")
-    if ts <= 0.0:
-        raise ModelError(f"ts: must be > 0, got {ts}")
-    axes = _get(data, "axes", "model")
-    models = {name: _axis_from_dict(name, _get(axes, name, "axes")) for name in ("x", "y", "z")}
-    yaw_d = _get(data, "yaw", "model")
-    yaw = YawModel(
-        rate_gain=_finite_float(_get(yaw_d, "rate_gain", "yaw"), "yaw.rate_gain"),
-        pole=_finite_float(_get(yaw_d, "pole", "yaw"), "yaw.pole"),
-    )
-    lim_d = _get(data, "limits", "model")
-    limits = VehicleLimits(
-        **{
-            k: _finite_float(_get(lim_d, k, "limits"), f"limits.{k}")
-            for k in ("euler_angle_max", "control_vz_max", "control_yaw")
-        }
-    )
-    _check_inner_loop_blocks(data, models)
-    return ArdroneModel(models["x"], models["y"], models["z"], yaw, ts, limits)
+    try:
+        checked = model_from_mapping(data, source)
+    except ConfigError as err:
+        raise ModelError.from_error(err) from None
+    models = {name: _axis_from_dict(name, checked["axes"][name], source)
+              for name in ("x", "y", "z")}
+    yaw_d = checked["yaw"]
+    if "rate_gain" not in yaw_d or "pole" not in yaw_d:
+        raise ModelError("expected a mapping with rate_gain and pole", source=source, key="yaw")
+    yaw = YawModel(rate_gain=yaw_d["rate_gain"], pole=yaw_d["pole"])
+    limits = VehicleLimits(**checked["limits"])
+    _check_inner_loop_blocks(checked, models, source)
+    return ArdroneModel(models["x"], models["y"], models["z"], yaw, checked["ts"], limits)
 
 
-def _check_inner_loop_blocks(data: Mapping[str, Any], models: dict[str, AxisModel]) -> None:
+def _check_inner_loop_blocks(data: Mapping[str, Any], models: dict[str, AxisModel],
+                             source: str | None) -> None:
     """Optional simulator-layout blocks must agree with axes.*.tf (magnitudes)."""
     expected: dict[str, tuple[list[float], list[float]]] = {}
     for key, axis in (("pitch", "x"), ("roll", "y")):
@@ -386,31 +334,28 @@ def _check_inner_loop_blocks(data: Mapping[str, Any], models: dict[str, AxisMode
         if key not in data:
             continue
         block = data[key]
-        where = key
-        got_num = _matrix([_get(block, "num", where)], (1, len(num)), f"{where}.num")[0]
-        got_den = _matrix([_get(block, "den", where)], (1, len(den)), f"{where}.den")[0]
-        if not (np.allclose(got_num, num, rtol=_CONSISTENCY_RTOL)
-                and np.allclose(got_den, den, rtol=_CONSISTENCY_RTOL)):
-            raise ModelError(f"{where} disagrees with the axes tf parameters (regenerate with "
-                             "`python -m collab_uav_control.identification --write`)")
+        if not (len(block["num"]) == len(num) and len(block["den"]) == len(den)
+                and np.allclose(block["num"], num, rtol=_CONSISTENCY_RTOL)
+                and np.allclose(block["den"], den, rtol=_CONSISTENCY_RTOL)):
+            raise ModelError("disagrees with the axes tf parameters (regenerate with "
+                             "`python -m collab_uav_control.identification --write`)",
+                             source=source, key=key)
 
 
 def load_model(path: str | Path | None = None) -> ArdroneModel:
-    """Load config/ardrone_model.yaml (or ``path``) and validate it.
+    """Load ``ardrone_model.yaml`` of the configuration folder (or ``path``) and validate it.
 
     Args:
-        path: YAML file; None = the packaged config/ardrone_model.yaml.
+        path: YAML file; None = ``ardrone_model.yaml`` of ``$COLLAB_UAV_CONFIG_DIR`` or the
+            packaged one.
 
     Raises:
-        ModelError: file missing/unreadable/not YAML, or any validation failure.
+        ModelError: file missing/unreadable/not YAML, or any validation failure (a ConfigError
+            naming the file and the key).
     """
     p = Path(path) if path is not None else default_model_path()
     try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ModelError(f"cannot read model file {p}: {exc}") from exc
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ModelError(f"model file {p} is not valid YAML: {exc}") from exc
-    return model_from_dict(data)
+        data = load_yaml(p)
+    except ConfigError as err:
+        raise ModelError.from_error(err) from None
+    return model_from_dict(data, str(p))

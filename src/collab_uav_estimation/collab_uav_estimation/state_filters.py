@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 
-from collab_uav_common.config import load_yaml
+from collab_uav_common.model_file import load_model_file
 from collab_uav_common.errors import ConfigError
 from collab_uav_common.geometry import (quaternion_from_rpy, rotation_from_quaternion,
                                         rpy_from_quaternion, yaw_rotation)
@@ -120,14 +120,11 @@ def axis_model_from_dict(name: str, data: Mapping[str, Any]) -> AxisModel:
 
 
 def load_axis_models(path: str | os.PathLike[str] | None = None) -> dict[str, AxisModel]:
-    """The x, y and z axis models of ``ardrone_model.yaml`` (packaged default or ``path``)."""
-    data = load_yaml(path if path is not None else 'ardrone_model')
-    axes = data.get('axes')
-    if not isinstance(axes, dict):
-        raise ConfigError('missing or not a mapping', source=str(path or 'ardrone_model.yaml'),
-                          key='axes')
-    return {name: axis_model_from_dict(name, axes[name]) for name in ('x', 'y', 'z')
-            if name in axes}
+    """The x, y and z axis models of ``ardrone_model.yaml`` (configuration folder or ``path``),
+    read by the one parser of that file (:mod:`collab_uav_common.model_file`)."""
+    data, _ = load_model_file(path, require=('axes',))
+    axes = data['axes']
+    return {name: axis_model_from_dict(name, axes[name]) for name in ('x', 'y', 'z')}
 
 
 def discretize_zoh(a: np.ndarray, b: np.ndarray, ts: float) -> tuple[np.ndarray, np.ndarray]:

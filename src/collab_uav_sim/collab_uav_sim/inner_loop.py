@@ -35,8 +35,11 @@ from typing import Any
 import numpy as np
 from scipy.linalg import expm
 
+from collab_uav_common.errors import ConfigError
+from collab_uav_common.model_file import load_model_file
 
-class InnerLoopError(ValueError):
+
+class InnerLoopError(ConfigError):
     """Invalid inner-loop parameters or model file."""
 
 
@@ -134,16 +137,11 @@ class InnerLoopParams:
             pitch_to_speed: {num: [b], den: [1, a]}                 # signs ignored (NED form)
             roll_to_speed:  {num: [b], den: [1, a]}
         """
-        import yaml
-
-        try:
-            with open(path, encoding='utf-8') as stream:
-                data = yaml.safe_load(stream)
-        except (OSError, yaml.YAMLError) as err:
-            raise InnerLoopError(f'{path}: cannot read model: {err}') from None
-        if not isinstance(data, dict):
-            raise InnerLoopError(f'{path}: top level must be a mapping')
-        return cls.from_mapping(data, source=str(path))
+        try:  # the one parser of the model file (collab_uav_common.model_file); any subset
+            data, source = load_model_file(path, require=())
+        except ConfigError as err:
+            raise InnerLoopError.from_error(err) from None
+        return cls.from_mapping(data, source=source)
 
     @classmethod
     def from_mapping(cls, data: dict[str, Any], source: str = '<mapping>') -> InnerLoopParams:
