@@ -13,6 +13,7 @@ from os import PathLike
 from pathlib import Path
 from typing import Any
 
+from collab_uav_common import schema
 from collab_uav_common.config import config_path, load_yaml
 from collab_uav_common.errors import ConfigError
 
@@ -272,7 +273,9 @@ class SimConfig:
         try:
             return InnerLoopParams.from_model_yaml(path)
         except InnerLoopError as err:
-            raise ConfigError(str(err), source=str(path)) from None
+            if err.source is None:
+                raise ConfigError(str(err), source=str(path)) from None
+            raise
 
     def with_overrides(self, **changes: Any) -> SimConfig:
         """Copy with top-level fields replaced (``dataclasses.replace``)."""
@@ -280,111 +283,31 @@ class SimConfig:
 
 
 # ------------------------------------------------------------------------------------- loading
-def _build(cls: type, data: Any, src: str, prefix: str) -> Any:
-    """Build dataclass ``cls`` from mapping ``data`` checking keys and simple types."""
-    if data is None:
-        return cls()
-    if not isinstance(data, dict):
-        raise ConfigError('expected a mapping', source=src, key=prefix.rstrip('.'))
-    fields = cls.__dataclass_fields__
-    kwargs: dict[str, Any] = {}
-    for key, value in data.items():
-        if key not in fields:
-            raise ConfigError(f'unknown key (allowed: {", ".join(sorted(fields))})', source=src,
-                              key=prefix + str(key))
-        default = getattr(cls(), key) if key != 'name' else ''
-        kwargs[key] = _coerce(value, default, src, prefix + key)
-    return cls(**kwargs)
+def _pair(value: float) -> tuple[float, float]:
+    return (value, value)
 
 
-def _coerce(value: Any, default: Any, src: str, key: str) -> Any:
-    if isinstance(default, bool):
-        if not isinstance(value, bool):
-            raise ConfigError(f'expected a boolean, got {value!r}', source=src, key=key)
-        return value
-    if isinstance(default, int) and not isinstance(default, bool) and key.endswith('substeps'):
-        if not isinstance(value, int) or isinstance(value, bool):
-            raise ConfigError(f'expected an integer, got {value!r}', source=src, key=key)
-        return value
-    if isinstance(default, float):
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(f'expected a number, got {value!r}', source=src, key=key)
-        if not math.isfinite(float(value)):
-            raise ConfigError('must be finite', source=src, key=key)
-        return float(value)
-    if isinstance(default, tuple):
-        if isinstance(value, str) and key.endswith(('drag', 'tilt_force_gain')):
-            return value
-        if isinstance(value, (int, float)) and key.endswith('tilt_force_gain'):
-            return (float(value), float(value))
-        if not isinstance(value, list) or len(value) != len(default) or not all(
-                isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
-            raise ConfigError(f'expected a list of {len(default)} numbers, got {value!r}',
-                              source=src, key=key)
-        return tuple(float(v) for v in value)
-    if isinstance(default, str):
-        if key.endswith(('drag', 'tilt_force_gain')):
-            if value == 'model':
-                return value
-            if isinstance(value, (int, float)) and not isinstance(value, bool):
-                return (float(value), float(value))
-            if isinstance(value, list) and len(value) == 2:
-                return tuple(float(v) for v in value)
-            raise ConfigError("expected 'model', a number or two numbers", source=src, key=key)
-        if value is None:
-            return ''
-        if not isinstance(value, str):
-            raise ConfigError(f'expected a string, got {value!r}', source=src, key=key)
-        return value
-    return value
+#: ``'model'``, one number (both axes) or two numbers (body-heading x, y)
+_MODEL_OR_PAIR = schema.OneOf((
+    (schema.Text(choices=('model',)), None),
+    (schema.Number(), _pair),
+    (schema.Sequence(schema.Number(), length=2), None),
+), "'model', a number or two numbers")
+
+#: sim.yaml, from the dataclasses above: every key typed by its field (absent = its default)
+SIM_SCHEMA = schema.record_of(SimConfig, {
+    'physics': schema.record_of(PhysicsConfig),
+    'vehicle': schema.record_of(VehicleConfig, {
+        'drag': _MODEL_OR_PAIR, 'tilt_force_gain': _MODEL_OR_PAIR,
+        'inner_loop_model': schema.Text(null_as_empty=True)}),
+    'uavs': schema.Sequence(schema.record_of(UavConfig, null_as_empty=False), min_length=1),
+}, exclude=('source',))
 
 
 def sim_config_from_mapping(data: dict[str, Any], source: str = '<mapping>') -> SimConfig:
     """Build a :class:`SimConfig` from a parsed sim.yaml mapping (missing sections = defaults)."""
-    allowed = {'physics', 'vehicle', 'load', 'uavs', 'initial_flight_state', 'sensors'}
-    for key in data:
-        if key not in allowed:
-            raise ConfigError(f'unknown key (allowed: {", ".join(sorted(allowed))})',
-                              source=source, key=str(key))
-    phys = dict(data.get('physics') or {})
-    wind = _build(WindConfig, phys.pop('wind', None), source, 'physics.wind.')
-    physics = replace(_build(PhysicsConfig, phys, source, 'physics.'), wind=wind)
-    sens = dict(data.get('sensors') or {})
-    parts = {}
-    for name, cls in (('imu', ImuConfig), ('optical_flow', OpticalFlowConfig),
-                      ('ultrasound', UltrasoundConfig), ('battery', BatteryConfig),
-                      ('mocap', MocapConfig), ('camera', CameraConfig)):
-        parts[name] = _build(cls, sens.pop(name, None), source, f'sensors.{name}.')
-    sensors = replace(_build(SensorsConfig, sens, source, 'sensors.'), **parts)
-    uavs_raw = data.get('uavs')
-    if uavs_raw is None:
-        uavs = _default_uavs()
-    else:
-        if not isinstance(uavs_raw, list) or not uavs_raw:
-            raise ConfigError('expected a non-empty list of UAVs', source=source, key='uavs')
-        built = []
-        for i, entry in enumerate(uavs_raw):
-            if not isinstance(entry, dict) or not isinstance(entry.get('name'), str):
-                raise ConfigError('each UAV needs a string name', source=source, key=f'uavs[{i}]')
-            if 'attachment' not in entry:
-                raise ConfigError('missing', source=source, key=f'uavs[{i}].attachment')
-            proto = UavConfig(entry['name'], (0.0, 0.0, 0.0))
-            kw: dict[str, Any] = {'name': entry['name']}
-            for key, value in entry.items():
-                if key == 'name':
-                    continue
-                if key not in UavConfig.__dataclass_fields__:
-                    raise ConfigError('unknown key (allowed: attachment, link_length, name, '
-                                      'ultrasound_frequency)', source=source,
-                                      key=f'uavs[{i}].{key}')
-                kw[key] = _coerce(value, getattr(proto, key), source, f'uavs[{i}].{key}')
-            built.append(UavConfig(**kw))
-        uavs = tuple(built)
-    state = data.get('initial_flight_state', 'landed')
-    return SimConfig(physics=physics, vehicle=_build(VehicleConfig, data.get('vehicle'), source,
-                                                     'vehicle.'),
-                     load=_build(LoadConfig, data.get('load'), source, 'load.'), uavs=uavs,
-                     initial_flight_state=state, sensors=sensors, source=source)
+    checked = schema.validate(SIM_SCHEMA.mapping, data, source)
+    return SimConfig(**checked, source=source)
 
 
 def load_sim_config(path: str | PathLike[str] | None = None) -> SimConfig:
