@@ -13,6 +13,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 from rclpy.node import Node
 
+from collab_uav_common.config import load_yaml
 from collab_uav_common.errors import ConfigError
 
 SAFE_DISCOVERY_RANGES = ('LOCALHOST', 'OFF')
@@ -92,6 +93,28 @@ def end_process_now(status: int) -> None:
     os._exit(status)
 
 
+def check_params_files(argv: list[str]) -> None:
+    """Every ``--params-file`` of ``argv`` exists and holds a YAML mapping.
+
+    Raises
+    ------
+    ConfigError
+        Naming the file: missing, unreadable, not valid YAML or not a mapping.
+    """
+    for i, arg in enumerate(argv[:-1]):
+        if arg == '--params-file':
+            path = argv[i + 1]
+            if not os.path.isfile(path):
+                raise ConfigError('params file not found', source=path)
+            load_yaml(path)
+
+
+def _first_clause(rcl_message: str) -> str:
+    """rcl's one-line reason, without its C source locations (``, at /project/src/...``)."""
+    first = rcl_message.strip().splitlines()[0] if rcl_message.strip() else rcl_message
+    return first.split(', at /')[0].removeprefix('failed to initialize rcl: ')
+
+
 def _run_node(factory: Callable[[], Node], args: list[str] | None) -> int:
     refused = security_error()
     if refused:
@@ -115,8 +138,19 @@ def _run_node(factory: Callable[[], Node], args: list[str] | None) -> int:
     signal.signal(signal.SIGINT, request_stop)
     signal.signal(signal.SIGTERM, request_stop)
     try:
+        # rcl reports a missing or malformed --params-file as an RCLError traceback: say it first
+        check_params_files(sys.argv if args is None else args)
+    except ConfigError as err:
+        print(f'[FATAL] configuration error: {err}', file=sys.stderr, flush=True)
+        return 2
+    try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except RuntimeError as err:  # rclpy's RCLError; with Enforce and no security: fail closed
+        text = str(err)
+        if "Couldn't parse params file" in text:  # valid YAML that rcl's parser still refuses
+            print(f'[FATAL] configuration error: {_first_clause(text)}', file=sys.stderr,
+                  flush=True)
+            return 2
         if os.environ.get('ROS_SECURITY_ENABLE', '').lower() == 'true':
             print('[FATAL] DDS security is enabled (ROS_SECURITY_STRATEGY=Enforce) but cannot '
                   f'be initialised (the PyPI ROS 2 wheels are built without it): {err}',
