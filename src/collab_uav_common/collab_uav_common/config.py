@@ -76,7 +76,7 @@ def load_yaml(path_or_name: str | os.PathLike[str]) -> dict[str, Any]:
         with open(path, encoding='utf-8') as stream:
             data = yaml.safe_load(stream)
     except yaml.YAMLError as err:
-        raise ConfigError(f'not valid YAML: {err}', source=str(path)) from None
+        raise ConfigError(f'not valid YAML: {_yaml_reason(err)}', source=str(path)) from None
     except OSError as err:
         raise ConfigError(f'cannot read: {err.strerror}', source=str(path)) from None
     if data is None:
@@ -122,3 +122,12 @@ def reject_unknown_keys(mapping: Mapping[str, Any], allowed: set[str] | frozense
 
 def _kind_name(kinds: tuple[type, ...]) -> str:
     return ' or '.join(k.__name__ for k in kinds)
+
+
+def _yaml_reason(err: yaml.YAMLError) -> str:
+    """PyYAML's multi-line message as one line: the problem and where it is."""
+    problem = getattr(err, 'problem', None)
+    mark = getattr(err, 'problem_mark', None)
+    if problem and mark is not None:
+        return f'{problem} at line {mark.line + 1}, column {mark.column + 1}'
+    return ' '.join(str(err).split())

@@ -15,11 +15,11 @@ Example::
 from __future__ import annotations
 
 import dataclasses
-import math
 import typing
 from dataclasses import MISSING, dataclass
 from typing import Any
 
+from collab_uav_common import schema
 from collab_uav_common.errors import ConfigError
 
 _META_KEY = 'collab_uav_param'
@@ -93,6 +93,25 @@ def fields_of(config_cls: type) -> list[FieldInfo]:
     return infos
 
 
+def field_schema(info: FieldInfo) -> schema.Schema:
+    """The :mod:`collab_uav_common.schema` node of a parameter field (type, range, choices)."""
+    spec = info.spec
+    bounds = {'low': spec.low, 'high': spec.high, 'unit': spec.unit}
+    scalar: schema.Schema
+    kind = info.kind.removesuffix('_list')
+    if kind == 'bool':
+        scalar = schema.Boolean()
+    elif kind == 'int':
+        scalar = schema.Integer(**bounds)  # type: ignore[arg-type]
+    elif kind == 'float':
+        scalar = schema.Number(**bounds)  # type: ignore[arg-type]
+    else:
+        scalar = schema.Text(choices=spec.choices)
+    if info.kind.endswith('_list'):
+        return schema.Sequence(scalar, as_list=True)
+    return scalar
+
+
 def coerce_value(info: FieldInfo, value: Any, source: str) -> Any:
     """Check a raw value's type and range for a field; ints are accepted for floats.
 
@@ -102,57 +121,10 @@ def coerce_value(info: FieldInfo, value: Any, source: str) -> Any:
         Naming ``source`` and the key, on a wrong type, a non-finite number, a value out of range or
         not among the allowed choices.
     """
-    key = info.name
-
-    def bad(msg: str) -> ConfigError:
-        return ConfigError(msg, source=source, key=key)
-
-    def as_float(v: Any) -> float:
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise bad(f'expected a number, got {type(v).__name__} {v!r}')
-        v = float(v)
-        if not math.isfinite(v):
-            raise bad(f'must be finite, got {v}')
-        return v
-
-    if info.kind == 'bool':
-        if not isinstance(value, bool):
-            raise bad(f'expected true or false, got {type(value).__name__} {value!r}')
-        out: Any = value
-    elif info.kind == 'int':
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise bad(f'expected an integer, got {type(value).__name__} {value!r}')
-        out = value
-    elif info.kind == 'float':
-        out = as_float(value)
-    elif info.kind == 'str':
-        if not isinstance(value, str):
-            raise bad(f'expected a string, got {type(value).__name__} {value!r}')
-        out = value
-    else:
-        if not isinstance(value, (list, tuple)):
-            raise bad(f'expected a list, got {type(value).__name__} {value!r}')
-        if info.kind == 'float_list':
-            out = [as_float(v) for v in value]
-        elif info.kind == 'int_list':
-            if any(isinstance(v, bool) or not isinstance(v, int) for v in value):
-                raise bad('expected a list of integers')
-            out = list(value)
-        else:
-            if any(not isinstance(v, str) for v in value):
-                raise bad('expected a list of strings')
-            out = list(value)
-    spec = info.spec
-    numbers = out if isinstance(out, list) else [out]
-    for v in numbers:
-        if isinstance(v, (int, float)) and not isinstance(v, bool):
-            if spec.low is not None and v < spec.low:
-                raise bad(f'{v} is below the minimum {spec.low}{_unit(spec)}')
-            if spec.high is not None and v > spec.high:
-                raise bad(f'{v} is above the maximum {spec.high}{_unit(spec)}')
-    if spec.choices is not None and out not in spec.choices:
-        raise bad(f'{out!r} is not one of {", ".join(spec.choices)}')
-    return out
+    try:
+        return schema.validate(field_schema(info), value, source, key=info.name)
+    except ConfigError as err:  # a list entry: the key is the ROS parameter, not 'gains[1]'
+        raise ConfigError(err.detail, source=source, key=info.name) from None
 
 
 def build_config(config_cls: type, values: dict[str, Any], source: str) -> Any:
@@ -183,5 +155,3 @@ def build_config(config_cls: type, values: dict[str, Any], source: str) -> Any:
         raise
 
 
-def _unit(spec: ParamSpec) -> str:
-    return f' {spec.unit}' if spec.unit else ''
