@@ -294,7 +294,8 @@ class Record(Schema):
             return self.cls(**kwargs)
         except ConfigError as err:  # a cross-field check in __post_init__
             if err.source is None and at.source is not None:
-                raise ConfigError(str(err), source=at.source) from None
+                raise type(err).from_error(ConfigError(err.detail, source=at.source,
+                                                       key=err.key)) from None
             raise
 
 
