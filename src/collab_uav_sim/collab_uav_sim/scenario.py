@@ -32,17 +32,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from collab_uav_common.config import config_dir, load_yaml, reject_unknown_keys, require
+from collab_uav_common import schema as s
+from collab_uav_common.config import config_dir, load_yaml
 from collab_uav_common.errors import ConfigError
-
-TOP_KEYS = frozenset({
-    'description', 'paper', 'duration_s', 'seed', 'mode', 'front_state', 'relative_state',
-    'relative_reference_m', 'front_reference_filter_tau_s', 'rear_reference_filter_tau_s',
-    'initial', 'references', 'relative_references', 'sim', 'faults', 'front_yaw_gain',
-    'rear_yaw_gain'})
-INITIAL_KEYS = frozenset({'airborne', 'height_m', 'yaw_rad'})
-REFERENCE_KEYS = frozenset({'t_s', 'position_m', 'yaw_rad'})
-
 
 @dataclass(frozen=True)
 class TimedReference:
@@ -115,116 +107,85 @@ def scenario_path(name_or_file: str) -> Path:
     return candidate
 
 
-def _vector(value: Any, n: int, source: str, key: str) -> tuple[float, ...]:
-    if not isinstance(value, (list, tuple)) or len(value) != n:
-        raise ConfigError(f'expected a list of {n} numbers, got {value!r}', source=source, key=key)
-    out = []
-    for v in value:
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise ConfigError(f'expected finite numbers, got {value!r}', source=source, key=key)
-        out.append(float(v))
-    return tuple(out)
+_VECTOR3 = s.Sequence(s.Number(), length=3)
+_REFERENCE = s.Mapping({'t_s': s.Field(s.Number(low=0.0)), 'position_m': s.Field(_VECTOR3),
+                        'yaw_rad': s.Field(s.Number(), 0.0)})
+_FREE = s.Mapping({}, rest=s.Anything())
+_DEFAULT_INITIAL = {'airborne': True, 'height_m': 1.0, 'yaw_rad': 0.0}
+
+#: A scenario file (module docstring); ``faults`` entries are checked by collab_uav_sim.faults.
+SCENARIO_SCHEMA = s.Mapping({
+    'description': s.Field(s.Text(), ''),
+    'paper': s.Field(_FREE, {}),
+    'duration_s': s.Field(s.Number(low=0.065, high=24 * 3600.0), 30.0),
+    'seed': s.Field(s.Integer(low=0), 1),
+    'mode': s.Field(s.Text(choices=('lockstep', 'realtime')), 'lockstep'),
+    'front_state': s.Field(s.Text(choices=('mocap', 'odom')), 'mocap'),
+    'relative_state': s.Field(s.Text(choices=('mocap', 'camera')), 'mocap'),
+    'relative_reference_m': s.Field(_VECTOR3, (3.5, 0.0, 0.0)),
+    'front_reference_filter_tau_s': s.Field(s.Sequence(s.Number(), length=4), (0.0,) * 4),
+    'rear_reference_filter_tau_s': s.Field(s.Sequence(s.Number(), length=3), (0.0,) * 3),
+    'initial': s.Field(s.Mapping({
+        'airborne': s.Field(s.Boolean(), True),
+        'height_m': s.Field(s.Number(low=0.0, high=5.0), 1.0),
+        'yaw_rad': s.Field(s.Number(low=-math.pi, high=math.pi), 0.0)}), _DEFAULT_INITIAL),
+    'references': s.Field(s.Sequence(_REFERENCE, min_length=1)),
+    'relative_references': s.Field(s.Sequence(_REFERENCE, min_length=1), s.OPTIONAL),
+    'sim': s.Field(_FREE, {}),
+    'faults': s.Field(s.Sequence(_FREE, as_list=True), []),
+    'front_yaw_gain': s.Field(s.Number(low=0.0, high=20.0), 1.0),
+    'rear_yaw_gain': s.Field(s.Number(low=0.0, high=20.0), 1.0),
+})
 
 
-def _choice(data: dict, key: str, default: str, choices: tuple[str, ...], source: str) -> str:
-    value = data.get(key, default)
-    if value not in choices:
-        raise ConfigError(f'{value!r} is not one of {", ".join(choices)}', source=source, key=key)
-    return value
-
-
-def _number(data: dict, key: str, default: float, source: str, low: float = -math.inf,
-            high: float = math.inf) -> float:
-    value = require(data, key, source, float) if key in data else default
-    if not low <= value <= high:
-        raise ConfigError(f'{value} is outside [{low}, {high}]', source=source, key=key)
-    return float(value)
-
-
-def _references(items: Any, source: str, key: str, n: int) -> tuple[TimedReference, ...]:
-    if not isinstance(items, list) or not items:
-        raise ConfigError('expected a non-empty list of {t_s, position_m[, yaw_rad]}',
-                          source=source, key=key)
-    refs = []
-    for i, item in enumerate(items):
-        where = f'{key}[{i}]'
-        if not isinstance(item, dict):
-            raise ConfigError('expected a mapping', source=source, key=where)
-        reject_unknown_keys(item, REFERENCE_KEYS, source, prefix=where + '.')
-        t = require(item, 't_s', source, float)
-        if t < 0:
-            raise ConfigError('t_s must be >= 0', source=source, key=where + '.t_s')
-        pos = _vector(require(item, 'position_m', source), n, source, where + '.position_m')
-        yaw = float(require(item, 'yaw_rad', source, float)) if 'yaw_rad' in item else 0.0
-        refs.append(TimedReference(float(t), pos, yaw))  # type: ignore[arg-type]
+def _references(items: tuple[dict[str, Any], ...], source: str,
+                key: str) -> tuple[TimedReference, ...]:
+    refs = tuple(TimedReference(i['t_s'], i['position_m'], i['yaw_rad']) for i in items)
     if any(b.t_s < a.t_s for a, b in zip(refs, refs[1:])):
         raise ConfigError('times must not decrease', source=source, key=key)
     if refs[0].t_s != 0.0:
         raise ConfigError('the first reference must be at t_s: 0.0', source=source, key=key)
-    return tuple(refs)
+    return refs
 
 
 def load_scenario(name_or_file: str) -> Scenario:
-    """Load and validate a scenario by name (config/scenarios/NAME.yaml) or path."""
+    """Load and validate a scenario by name (config/scenarios/NAME.yaml) or path.
+
+    Its ``faults:`` and its ``sim:`` overrides (merged into the configuration folder's sim.yaml)
+    are validated too, so a bad key stops a command before any process starts.
+    """
     path = scenario_path(name_or_file)
     source = str(path)
-    data = load_yaml(path)
-    reject_unknown_keys(data, TOP_KEYS, source)
-    description = data.get('description', '')
-    if not isinstance(description, str):
-        raise ConfigError('expected text', source=source, key='description')
-    seed = data.get('seed', 1)
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise ConfigError(f'expected a non-negative integer, got {seed!r}', source=source,
-                          key='seed')
-    initial = data.get('initial', {})
-    if not isinstance(initial, dict):
-        raise ConfigError('expected a mapping', source=source, key='initial')
-    reject_unknown_keys(initial, INITIAL_KEYS, source, prefix='initial.')
-    airborne = initial.get('airborne', True)
-    if not isinstance(airborne, bool):
-        raise ConfigError('expected true or false', source=source, key='initial.airborne')
-    relative_reference = _vector(data.get('relative_reference_m', [3.5, 0.0, 0.0]), 3, source,
-                                 'relative_reference_m')
-    rel_refs = (_references(data['relative_references'], source, 'relative_references', 3)
-                if 'relative_references' in data else
-                (TimedReference(0.0, relative_reference, 0.0),))  # type: ignore[arg-type]
-    for key in ('sim', 'paper'):
-        if not isinstance(data.get(key, {}), dict):
-            raise ConfigError('expected a mapping', source=source, key=key)
-    faults = data.get('faults', [])
-    if not isinstance(faults, list) or any(not isinstance(f, dict) for f in faults):
-        raise ConfigError('expected a list of mappings', source=source, key='faults')
+    data = s.validate(SCENARIO_SCHEMA, load_yaml(path), source)
     # Validate the fault schedule now (collab_uav_sim.faults), before any process starts.
     from collab_uav_sim.faults import parse_faults
-    uavs = data.get('sim', {}).get('uavs')
+    uavs = data['sim'].get('uavs')
     vehicles = (tuple(u['name'] for u in uavs if isinstance(u, dict) and 'name' in u)
                 if isinstance(uavs, list) else ('front', 'rear'))
-    parse_faults(faults, source, vehicles or ('front', 'rear'))
-    if 'references' not in data:
-        raise ConfigError('missing', source=source, key='references')
-    return Scenario(
-        name=path.stem, source=source, description=description,
-        duration_s=_number(data, 'duration_s', 30.0, source, 0.065, 24 * 3600.0),
-        seed=seed,
-        mode=_choice(data, 'mode', 'lockstep', ('lockstep', 'realtime'), source),
-        front_state=_choice(data, 'front_state', 'mocap', ('mocap', 'odom'), source),
-        relative_state=_choice(data, 'relative_state', 'mocap', ('mocap', 'camera'), source),
-        relative_reference_m=relative_reference,  # type: ignore[arg-type]
-        front_reference_filter_tau_s=_vector(data.get('front_reference_filter_tau_s',
-                                                      [0.0] * 4), 4, source,
-                                             'front_reference_filter_tau_s'),  # type: ignore
-        rear_reference_filter_tau_s=_vector(data.get('rear_reference_filter_tau_s', [0.0] * 3),
-                                            3, source,
-                                            'rear_reference_filter_tau_s'),  # type: ignore
-        initial_airborne=airborne,
-        initial_height_m=_number(initial, 'height_m', 1.0, source, 0.0, 5.0),
-        initial_yaw_rad=_number(initial, 'yaw_rad', 0.0, source, -math.pi, math.pi),
-        references=_references(data['references'], source, 'references', 3),
+    parse_faults(data['faults'], source, vehicles or ('front', 'rear'))
+    initial = data['initial']
+    relative_reference = data['relative_reference_m']
+    rel_refs = (_references(data['relative_references'], source, 'relative_references')
+                if 'relative_references' in data else
+                (TimedReference(0.0, relative_reference, 0.0),))
+    scenario = Scenario(
+        name=path.stem, source=source, description=data['description'],
+        duration_s=data['duration_s'], seed=data['seed'], mode=data['mode'],
+        front_state=data['front_state'], relative_state=data['relative_state'],
+        relative_reference_m=relative_reference,
+        front_reference_filter_tau_s=data['front_reference_filter_tau_s'],
+        rear_reference_filter_tau_s=data['rear_reference_filter_tau_s'],
+        initial_airborne=initial['airborne'],
+        initial_height_m=initial['height_m'],
+        initial_yaw_rad=initial['yaw_rad'],
+        references=_references(data['references'], source, 'references'),
         relative_references=rel_refs,
-        paper=dict(data.get('paper', {})),
-        sim_overrides=dict(data.get('sim', {})),
-        faults=tuple(faults),
-        front_yaw_gain=_number(data, 'front_yaw_gain', 1.0, source, 0.0, 20.0),
-        rear_yaw_gain=_number(data, 'rear_yaw_gain', 1.0, source, 0.0, 20.0),
+        paper=dict(data['paper']),
+        sim_overrides=dict(data['sim']),
+        faults=tuple(data['faults']),
+        front_yaw_gain=data['front_yaw_gain'],
+        rear_yaw_gain=data['rear_yaw_gain'],
     )
+    from collab_uav_sim.sim_setup import scenario_sim_config
+    scenario_sim_config(scenario)  # its sim: overrides on sim.yaml: a bad key is named now
+    return scenario
