@@ -147,6 +147,7 @@ def test_a_bad_sim_file_is_status_2_naming_the_file_and_key(tmp_path, domain_id,
     ('duration_s: 30.0', 'duraton_s: 30.0', 'duraton_s'),
     ('seed: 1', 'seed: one', 'seed'),
     ('height_m: 1.0', 'height_m: -1.0', 'initial.height_m'),
+    ('seed: 1', 'seed: 1\nsim: {vehicle: {masss: 1.0}}', 'vehicle.masss'),  # on sim.yaml
 ])
 def test_a_bad_scenario_is_status_2_for_the_mission_and_the_simulator(tmp_path, domain_id, old,
                                                                       new, key):
