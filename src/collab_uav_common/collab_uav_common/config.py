@@ -9,7 +9,6 @@ Set ``COLLAB_UAV_CONFIG_DIR`` to use a folder of your own instead (same file nam
 """
 from __future__ import annotations
 
-import math
 import os
 from collections.abc import Mapping
 from importlib import resources
@@ -18,6 +17,7 @@ from typing import Any
 
 import yaml
 
+from collab_uav_common import schema
 from collab_uav_common.errors import ConfigError
 
 CONFIG_DIR_ENV = 'COLLAB_UAV_CONFIG_DIR'
@@ -90,38 +90,34 @@ def require(mapping: Mapping[str, Any], key: str, source: str, kind: type | tupl
             | None = None) -> Any:
     """Fetch ``mapping[key]`` or raise a ConfigError that names the source file and key.
 
-    ``kind`` (optional) checks the type; ``float`` accepts YAML integers too, and rejects NaN/inf.
+    ``kind`` (optional) checks the type by the schema's rules (:mod:`collab_uav_common.schema`):
+    ``float`` accepts YAML integers too and rejects NaN/inf and booleans.
     """
     if key not in mapping:
         raise ConfigError('missing', source=source, key=key)
-    value = mapping[key]
-    if kind is not None:
-        kinds = kind if isinstance(kind, tuple) else (kind,)
-        if float in kinds and isinstance(value, int) and not isinstance(value, bool):
-            value = float(value)
-        if isinstance(value, bool) and bool not in kinds:
-            raise ConfigError(f'expected {_kind_name(kinds)}, got a boolean', source=source,
-                              key=key)
-        if not isinstance(value, kinds):
-            raise ConfigError(f'expected {_kind_name(kinds)}, got {type(value).__name__}',
-                              source=source, key=key)
-        if isinstance(value, float) and not math.isfinite(value):
-            raise ConfigError('must be a finite number', source=source, key=key)
-    return value
+    if kind is None:
+        return mapping[key]
+    return schema.validate(_kind_schema(kind), mapping[key], source, key)
 
 
 def reject_unknown_keys(mapping: Mapping[str, Any], allowed: set[str] | frozenset[str],
                         source: str, prefix: str = '') -> None:
     """Raise ConfigError naming the first key of ``mapping`` that is not in ``allowed``."""
-    for key in mapping:
-        if key not in allowed:
-            raise ConfigError(
-                f'unknown key (allowed: {", ".join(sorted(allowed))})', source=source,
-                key=prefix + str(key))
+    declared = {key: schema.Field(schema.Anything(), schema.OPTIONAL) for key in allowed}
+    schema.validate(schema.Mapping(declared), mapping, source, prefix.rstrip('.'))
 
 
-def _kind_name(kinds: tuple[type, ...]) -> str:
-    return ' or '.join(k.__name__ for k in kinds)
+_KIND_SCHEMAS: dict[type, schema.Schema] = {
+    float: schema.Number(), int: schema.Integer(), bool: schema.Boolean(), str: schema.Text(),
+    dict: schema.Mapping({}, rest=schema.Anything()),
+    list: schema.Sequence(schema.Anything(), as_list=True),
+}
+
+
+def _kind_schema(kind: type | tuple[type, ...]) -> schema.Schema:
+    kinds = kind if isinstance(kind, tuple) else (kind,)
+    nodes = tuple((_KIND_SCHEMAS[k], None) for k in kinds)
+    return nodes[0][0] if len(nodes) == 1 else schema.OneOf(nodes)
 
 
 def _yaml_reason(err: yaml.YAMLError) -> str:

@@ -17,7 +17,7 @@ import os
 from dataclasses import dataclass, fields
 from typing import Any
 
-from collab_uav_common.config import load_yaml, reject_unknown_keys
+from collab_uav_common.config import load_yaml, reject_unknown_keys, resolve_path
 from collab_uav_common.errors import ConfigError
 from collab_uav_common.params import build_config, param
 
@@ -250,8 +250,9 @@ def load_estimation_config(path: str | os.PathLike[str] | None = None) -> Estima
         On a missing file, an unknown section or key, a wrong type or an invalid value; the message
         names the file and the key.
     """
-    source = str(path) if path is not None else 'estimation.yaml'
-    data = load_yaml(path if path is not None else 'estimation')
+    file = resolve_path(path if path is not None else 'estimation')
+    source = str(file)
+    data = load_yaml(file)
     reject_unknown_keys(data, set(_SECTIONS), source)
     sections: dict[str, Any] = {}
     for name, cls in _SECTIONS.items():
