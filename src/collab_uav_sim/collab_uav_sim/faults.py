@@ -61,6 +61,7 @@ from typing import Any, Iterable, Sequence
 
 import numpy as np
 
+from collab_uav_common import schema
 from collab_uav_common.errors import ConfigError
 
 #: The bridge's command watchdog (reliability case 1): hover this long after the last command.
@@ -148,24 +149,21 @@ class Fault:
 
 def _num(item: dict, key: str, source: str, where: str, low: float = -math.inf,
          high: float = math.inf) -> float:
-    value = item[key]
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ConfigError(f'expected a finite number, got {value!r}', source=source,
-                          key=f'{where}.{key}')
-    if not low <= value <= high:
-        raise ConfigError(f'{value} is outside [{low}, {high}]', source=source,
-                          key=f'{where}.{key}')
-    return float(value)
+    return schema.validate(schema.Number(low=low, high=high), item[key], source, f'{where}.{key}')
 
 
 def _vec(item: dict, key: str, n: int, source: str, where: str) -> tuple[float, ...]:
-    value = item[key]
-    if (not isinstance(value, (list, tuple)) or len(value) != n or
-            any(isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v)
-                for v in value)):
-        raise ConfigError(f'expected a list of {n} finite numbers, got {value!r}', source=source,
-                          key=f'{where}.{key}')
-    return tuple(float(v) for v in value)
+    return schema.validate(schema.Sequence(schema.Number(), length=n), item[key], source,
+                           f'{where}.{key}')
+
+
+def _keys_schema(kind: str) -> schema.Mapping:
+    """The keys a fault of ``kind`` takes (its values are checked by kind in parse_faults)."""
+    required, optional = _SCHEMA[kind]
+    fields = {'kind': schema.Field(schema.Text())}
+    fields.update({k: schema.Field(schema.Anything()) for k in required})
+    fields.update({k: schema.Field(schema.Anything(), v) for k, v in optional.items()})
+    return schema.Mapping(fields)
 
 
 def parse_faults(items: Any, source: str = '<scenario>',
@@ -189,18 +187,11 @@ def parse_faults(items: Any, source: str = '<scenario>',
         if kind not in _SCHEMA:
             raise ConfigError(f'unknown fault kind {kind!r}; known: {", ".join(KINDS)}',
                               source=source, key=f'{where}.kind')
-        required, optional = _SCHEMA[kind]
-        allowed = {'kind', *required, *optional}
-        for key in item:
-            if key not in allowed:
-                known = ', '.join(sorted(allowed))
-                raise ConfigError(f'unknown key for {kind} (allowed: {known})', source=source,
-                                  key=f'{where}.{key}')
-        for key in required:
-            if key not in item:
-                raise ConfigError(f'missing (required for {kind})', source=source,
-                                  key=f'{where}.{key}')
-        full = {**optional, **item}
+        try:
+            full = schema.validate(_keys_schema(kind), item, source, where)
+        except ConfigError as err:
+            raise ConfigError(f'{err.detail} (a {kind} fault)', source=source,
+                              key=err.key) from None
         t_s = _num(full, 't_s', source, where, 0.0, 24 * 3600.0)
         kw: dict[str, Any] = {'kind': kind, 't_s': t_s}
         if 'duration_s' in full:
