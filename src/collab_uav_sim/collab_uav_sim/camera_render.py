@@ -178,6 +178,11 @@ class CameraRenderer:
 
         ``hd`` renders 1280x720 with the intrinsics scaled by ``camera.hd.scale``.
         """
+        # The estimator's readers of these files check them first (one parser per file kind),
+        # so a bad key is named here as it is in the vision pipeline.
+        from collab_uav_estimation.vision_model import load_camera_model, load_target_model
+        load_camera_model(camera, hd=hd)
+        load_target_model(target)
         try:
             return cls._from_mappings(load_yaml(camera)['camera'], load_yaml(target)['target'],
                                       hd, settings, rng)
