@@ -152,7 +152,12 @@ def _sim_key_error(parts: list[str]) -> str | None:
 def check_key(key: str, data: dict[str, Any]) -> None:
     """Raise :class:`SweepError` unless ``key`` is a dotted path of the scenario schema
     (collab_uav_sim.scenario) that ``data``, the scenario's YAML, can take."""
-    from collab_uav_sim.scenario import INITIAL_KEYS, REFERENCE_KEYS, TOP_KEYS
+    from collab_uav_sim.scenario import SCENARIO_SCHEMA
+    # the key sets come from the scenario's own schema: one source of truth for what a key is
+    fields = SCENARIO_SCHEMA.fields
+    TOP_KEYS = frozenset(fields)  # noqa: N806
+    INITIAL_KEYS = frozenset(fields['initial'].schema.fields)  # noqa: N806
+    REFERENCE_KEYS = frozenset(fields['references'].schema.item.fields)  # noqa: N806
     parts = key.split('.')
     top = parts[0]
     if top == 'seed':
