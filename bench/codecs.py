@@ -1,4 +1,4 @@
-"""Benchmark of the codecs' per-input decode time (the 5 ms bound of issue 5).
+"""Benchmark of the codecs' per-input decode time (bound: 5 ms per input).
 
 ``run()`` decodes several classes of inputs many times each and returns, per
 class, the median, 99th percentile and maximum time of one decode in

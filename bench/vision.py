@@ -1,6 +1,6 @@
 """Speed benchmark of the camera pipeline (segmentation + RPnP) and of the camera renderer.
 
-Targets (project issue 4): segmentation + RPnP <= 3 ms median at 640x360 and <= 10 ms at
+Targets: segmentation + RPnP <= 3 ms median at 640x360 and <= 10 ms at
 1280x720 on one core. Timings belong here, not in unit tests. (The simulator's camera renderer,
 target >= 30 fps, is timed by ``python -m bench.camera``.)
 

@@ -166,7 +166,7 @@ class SafetyConfig:
                                       high=180.0)
     tilt_error_confirm_s: float = param(0.5, '... for this long is an emergency', unit='s',
                                         low=0.0, high=10.0)
-    # --- formation take-off (issue 18)
+    # --- formation take-off
     takeoff_timeout_s: float = param(8.0, 'after a formation take-off both drones must report '
                                      'hovering or flying within this long, else both land',
                                      unit='s', low=0.5, high=60.0)
@@ -632,7 +632,7 @@ def takeoff_blocker(action: str, reasons: tuple[str, ...], unheard: list[str]) -
 
 
 class FormationFlight:
-    """Take-off and landing of the two drones as one formation action (issue 18).
+    """Take-off and landing of the two drones as one formation action.
 
     With a rigid load between them, the drones leave and reach the ground together:
 

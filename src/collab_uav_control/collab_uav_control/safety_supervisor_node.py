@@ -35,7 +35,7 @@ Subscribes:
   ``target_pose`` (PoseWithCovarianceStamped), ``odom`` (Odometry);
 - ``/safety/reset`` (std_msgs/Empty): clears a latched land once both drones are on the ground;
 - ``/formation/takeoff`` and ``/formation/land`` (std_msgs/Empty): the operator's formation
-  take-off and landing (:class:`~collab_uav_control.safety.FormationFlight`, issue 18). A take-off
+  take-off and landing (:class:`~collab_uav_control.safety.FormationFlight`). A take-off
   goes to both drones only when both report ``landed`` and the action is not ``land_both``; both
   must then report ``hovering``/``flying`` within ``takeoff_timeout_s`` or both land.
 

@@ -2,7 +2,7 @@
 explicit time (pure).
 
 :class:`EmulatedDrone` is what a real AR.Drone 2.0 does with the datagrams it receives, as far as
-the reference describes it (``/work/shared/reference/ardrone_protocol.md`` §2–§3, §8):
+the reference describes it (``docs/reference/ardrone_protocol.md`` §2–§3, §8):
 
 * AT commands (UDP 5556) are parsed with the drone's rules: CR, LF or CRLF terminators, malformed
   commands ignored, sequence numbers accepted when greater than the last, equal to 1, or after

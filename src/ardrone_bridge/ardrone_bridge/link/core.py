@@ -5,7 +5,7 @@ event (a tick, a navdata datagram, a command); what goes out is a :class:`TickOu
 datagrams, the navdata trigger). :class:`~ardrone_bridge.link.io.ArdroneLink` drives it from its
 sockets and threads; the unit tests drive it on a fake clock.
 
-Protocol (``/work/shared/reference/ardrone_protocol.md``, "reference §n"; docs/bridge.md):
+Protocol (``docs/reference/ardrone_protocol.md``, "reference §n"; docs/bridge.md):
 
 * Session start (§3.1): a trigger datagram ``01 00 00 00`` to drone:5554 from the navdata socket
   (the drone streams navdata to the source address of the trigger); re-sent every

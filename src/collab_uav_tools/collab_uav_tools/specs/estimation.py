@@ -1,4 +1,4 @@
-"""The on-board estimator processes of a simulated mission (issue 4), for ``collab-uav mission``.
+"""The on-board estimator processes of a simulated mission, for ``collab-uav mission``.
 
 ``estimation_specs(scenario)`` returns the processes a scenario needs beside the simulator and the
 controllers:

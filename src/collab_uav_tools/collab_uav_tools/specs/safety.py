@@ -1,4 +1,4 @@
-"""The formation safety supervisor of a simulated mission (issue 7), for ``collab-uav mission``.
+"""The formation safety supervisor of a simulated mission, for ``collab-uav mission``.
 
 ``safety_specs(scenario)`` returns the ``safety_supervisor`` process with the packaged
 ``config/safety_supervisor.yaml`` and the overrides a simulation needs:

@@ -1,4 +1,4 @@
-# Fault injection (issue 7): one flight through a sequence of faults, on the paper's on-board
+# Fault injection: one flight through a sequence of faults, on the paper's on-board
 # sensing (section 7.4 set-up: relative state from the rear camera fused with optical flow, front
 # state from its own odometry, heights on the altimeters). Camera relative state, not motion
 # capture, because then every injected fault reaches an estimator that flies the formation: the

@@ -1,4 +1,4 @@
-# Reliability case 13 (issue 7): ultrasound glitches and interference in flight. The front UAV flies
+# Reliability case 13: ultrasound glitches and interference in flight. The front UAV flies
 # on its own odometry (height from its sonar through the vertical filter), the rear on motion
 # capture; the front reference steps 1 m forward at 2 s. From 4 s: +-1 m sonar spikes in 10 Hz
 # bursts on the front drone for 3 s, then 3 s of cross-talk as if both drones pinged on the same
