@@ -128,9 +128,8 @@ class SafetyConfig:
         'command streams whose DDS liveliness lease is watched: every writer lost = its node '
         'crashed (reacts in about one 0.25 s lease, not a heartbeat timeout)')
     lease_confirm_s: float = param(0.05, 'a lost liveliness lease must stay lost this long before '
-                                   'it acts (a 41 ms loss-and-return was seen once at start-up '
-                                   'with the load average at 5 on two cores)', unit='s', low=0.0,
-                                   high=5.0)
+                                   'it acts (a starved writer can miss a lease briefly)',
+                                   unit='s', low=0.0, high=5.0)
     node_lost_land_after_s: float = param(2.0, 'a required node lost this long gives a land',
                                           unit='s', low=0.0, high=600.0)
     # --- battery (case 21)

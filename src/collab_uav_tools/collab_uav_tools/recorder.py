@@ -273,9 +273,8 @@ class BagRecorder:
                 offered_qos_profiles=[to_bag_qos(p) for p in offered])
             self._counts[topic] = 0
         # Every sample received is kept until it is written: the callbacks can lag a lockstep
-        # graph by seconds, and a reader history of 100 (KEEP_LAST) then dropped the oldest
-        # samples (a suite run's bag lost 22 periods of /sim poses). Images keep qos_depth: a
-        # backlog of 0.7 MB frames would grow without bound.
+        # graph by seconds (docs/decisions.md, "The recorder keeps every sample"). Images keep
+        # qos_depth: a backlog of 0.7 MB frames would grow without bound.
         keep_all = msgtype != 'sensor_msgs/msg/Image'
         self._subscriptions[topic] = self.node.create_subscription(
             cls, topic, self._callback(topic),

@@ -86,10 +86,8 @@ class Progress:
         self.last_progress_wall = time.monotonic()
         from rclpy.signals import SignalHandlerOptions
 
-        # Ctrl-C must reach the runner as KeyboardInterrupt (status 130, the graph stopped, the
-        # bag closed). rclpy's own SIGINT handler would also shut the context down from the
-        # signal, and an executor inside take_message then failed with a pybind11 "Unable to
-        # convert call argument" RuntimeError instead (seen once in test_ctrl_c_...).
+        # Ctrl-C must reach the runner as KeyboardInterrupt, not shut rclpy's context down under
+        # a running executor (docs/decisions.md, "Ctrl-C in collab-uav mission").
         rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
         self.node = rclpy.create_node('mission_progress')
         self.node.create_subscription(Clock, '/clock', self._on_clock, qos.CLOCK)
