@@ -1,4 +1,9 @@
-"""The simulator node's lockstep protocol, in-process: it advances only on both commands."""
+"""The simulator node in-process: its lockstep wiring, start-up and camera lockstep.
+
+The protocol's rules are tested on a fake clock in tests/unit/test_lockstep.py; these tests fly
+the node with fake controllers (and a fake camera pipeline) to check what needs the node: the
+publications, the graph queries before the start, the stamps on the wire.
+"""
 from __future__ import annotations
 
 import time
@@ -65,7 +70,7 @@ def test_lockstep_advances_one_period_per_pair_of_commands(ros_context):
     try:
         assert spin(ex, lambda: sim.done)
         assert sim.step_count == 20  # 1.3 s / 0.065 s
-        assert sim.command_timeouts == {'front': 0, 'rear': 0}
+        assert sim.lockstep.command_timeouts == {'front': 0, 'rear': 0}
         steps = np.diff(sorted(set(round(t, 9) for t in fake.clock)))
         np.testing.assert_allclose(steps, 0.065, atol=1e-9)
         # The front UAV got its 0.2 forward command and moved forward; the rear, commanded to
@@ -80,8 +85,9 @@ def test_lockstep_advances_one_period_per_pair_of_commands(ros_context):
 
 
 def test_a_controller_that_never_commands_is_waited_for_each_period_and_reported(ros_context):
-    sim = make(ros_context, duration_s=0.26, command_timeout_s=0.1, resend_period_s=0.03,
-               startup_timeout_s=0.3)
+    # timeouts long enough that the answering front never misses one on a loaded machine
+    sim = make(ros_context, duration_s=0.26, command_timeout_s=1.0, resend_period_s=0.1,
+               startup_timeout_s=1.0)
     fake = FakeControllers(ros_context, answer=('front',))
     ex = SingleThreadedExecutor(context=ros_context)
     ex.add_node(sim)
@@ -89,61 +95,11 @@ def test_a_controller_that_never_commands_is_waited_for_each_period_and_reported
     try:
         assert spin(ex, lambda: sim.done)
         assert sim.step_count == 4
-        assert sim.command_timeouts['rear'] == 2  # at the start, then its stream is lost
-        assert sim.absent == {'rear'}
-        assert sim.command_timeouts['front'] == 0
-        assert sim.resends > 0  # it re-sent the period while waiting
-    finally:
-        ex.shutdown()
-        sim.destroy_node()
-        fake.node.destroy_node()
-
-
-def test_a_lost_command_stream_flies_the_bridge_watchdog_then_rejoins_the_lockstep(ros_context):
-    """The rear controller stops answering at 0.3 s (a crash) and comes back at 0.9 s: one
-    timeout, then the lockstep goes on without it; its last command flies 0.25 s, then hover
-    (what the bridge's command watchdog sends, case 1/17); its first command back rejoins."""
-    sim = make(ros_context, duration_s=1.3, command_timeout_s=0.2, resend_period_s=0.05)
-    fake = FakeControllers(ros_context)
-    rear_cmd = np.array([0.0, 0.3, 0.0, 0.0])
-    original = fake._on_mocap
-
-    def on_mocap(name, msg):
-        t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-        if name == 'rear' and 0.3 <= t < 0.9:
-            return  # crashed
-        if name == 'rear':
-            cmd = TwistStamped()
-            cmd.header.stamp = msg.header.stamp
-            cmd.twist.linear.y = float(rear_cmd[1])
-            fake.pubs['rear'].publish(cmd)
-            return
-        original(name, msg)
-    fake._on_mocap = on_mocap
-    applied = []
-    advance = sim._advance
-
-    def spy(commands):
-        applied.append((round(sim.sim.time, 6), commands['rear'].copy(), set(sim.absent)))
-        advance(commands)
-    sim._advance = spy
-    ex = SingleThreadedExecutor(context=ros_context)
-    ex.add_node(sim)
-    ex.add_node(fake.node)
-    try:
-        assert spin(ex, lambda: sim.done, 30.0)
-        assert sim.command_timeouts['rear'] == 1
-        assert sim.absent == set()  # back in lockstep
-        by_time = {t: (c, a) for t, c, a in applied}
-        last_fresh = max(t for t in by_time if t < 0.3)
-        for t, (command, absent) in by_time.items():
-            if t < 0.3 or t >= 0.9 + 0.065:
-                np.testing.assert_allclose(command, rear_cmd, err_msg=str(t))
-            elif 'rear' in absent and t - last_fresh < 0.25 - 1e-9:
-                np.testing.assert_allclose(command, rear_cmd, err_msg=str(t))
-            elif 'rear' in absent:
-                assert not np.any(command), (t, command)  # hover
-        assert any('rear' in a and not np.any(c) for _, c, a in applied), 'it hovered'
+        ls = sim.lockstep
+        assert ls.command_timeouts['rear'] == 2  # at the start, then its stream is lost
+        assert ls.absent == {'rear'}
+        assert ls.command_timeouts['front'] == 0
+        assert ls.resends > 0  # it re-sent the period while waiting
     finally:
         ex.shutdown()
         sim.destroy_node()
@@ -168,10 +124,10 @@ def test_period_0_imu_is_re_sent_to_a_subscriber_that_matched_late(ros_context):
         cmd.header.stamp = msg.header.stamp
         fake.pubs['rear'].publish(cmd)
     try:
-        assert spin(ex, lambda: sim._started)  # period 0 and its IMU sample are out
+        assert spin(ex, lambda: sim.lockstep.started)  # period 0 and its IMU sample are out
         fake.node.create_subscription(Imu, '/rear/imu', on_imu, qos.SENSOR_IN)  # late
         assert spin(ex, lambda: sim.done, 10.0)
-        assert sim.command_timeouts == {'front': 0, 'rear': 0}
+        assert sim.lockstep.command_timeouts == {'front': 0, 'rear': 0}
         assert sim.step_count == 4
     finally:
         ex.shutdown()
@@ -188,13 +144,13 @@ def test_the_first_period_waits_for_the_named_observers_of_motion_capture(ros_co
     ex.add_node(fake.node)
     observer = None
     try:
-        assert not spin(ex, lambda: sim._started, 1.5)  # controllers ready, observer missing
+        assert not spin(ex, lambda: sim.lockstep.started, 1.5)  # observer missing
         observer = Node('observer', context=ros_context)
         for name in ('front', 'rear'):
             observer.create_subscription(PoseStamped, f'/mocap/{name}/pose', lambda m: None, 10)
         ex.add_node(observer)
         assert spin(ex, lambda: sim.done, 10.0)
-        assert sim.command_timeouts == {'front': 0, 'rear': 0}
+        assert sim.lockstep.command_timeouts == {'front': 0, 'rear': 0}
     finally:
         ex.shutdown()
         sim.destroy_node()
@@ -206,7 +162,8 @@ def test_the_first_period_waits_for_the_named_observers_of_motion_capture(ros_co
 class FakeCamera:
     """A camera pipeline that returns each frame's header on /rear/camera_frames_done some
     ``delay_s`` of wall time after the frame came (processing), except frames stamped inside
-    ``silent`` (a hung pipeline)."""
+    ``silent`` (a hung pipeline). It logs, in the order it saw them, its acknowledgements and
+    the /clock messages, so a test can tell whether the simulator advanced before them."""
 
     def __init__(self, context, delay_s=0.03, silent=(float('inf'), float('inf'))):
         from rclpy.node import Node
@@ -217,12 +174,19 @@ class FakeCamera:
         self.node = Node('fake_camera', context=context)
         self.delay_s, self.silent = delay_s, silent
         self.pending: list[tuple[float, object]] = []
+        self.frames: list[float] = []
         self.acked: list[float] = []
+        self.log: list[tuple[str, float]] = []
         self.pub = self.node.create_publisher(Header, '/rear/camera_frames_done', qos.STATE)
-        self.node.create_subscription(Image, '/rear/front_camera/image_raw',
-                                      lambda m: self.pending.append((time.monotonic(),
-                                                                     m.header)), qos.STATE)
+        self.node.create_subscription(Image, '/rear/front_camera/image_raw', self._on_image,
+                                      qos.STATE)
+        self.node.create_subscription(Clock, '/clock', lambda m: self.log.append(
+            ('clock', m.clock.sec + m.clock.nanosec * 1e-9)), 100)
         self.node.create_timer(0.005, self._answer)
+
+    def _on_image(self, msg):
+        self.frames.append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
+        self.pending.append((time.monotonic(), msg.header))
 
     def _answer(self):
         now = time.monotonic()
@@ -231,28 +195,34 @@ class FakeCamera:
             t = header.stamp.sec + header.stamp.nanosec * 1e-9
             if not self.silent[0] <= t < self.silent[1]:
                 self.acked.append(t)
+                self.log.append(('ack', t))
                 self.pub.publish(header)
+
+    def ahead(self, since=0.0):
+        """The /clock times (from ``since`` on) that came before the acknowledgement of a
+        frame exposed a period or more earlier (outside the silence): the lockstep ran ahead."""
+        acked, early = set(), []
+        for kind, t in self.log:
+            if kind == 'ack':
+                acked.add(round(t, 6))
+            elif t >= since:
+                due = [f for f in self.frames if f <= t - 0.065 + 1e-9 and f >= since - 0.065
+                       and not self.silent[0] <= f < self.silent[1]]
+                if any(round(f, 6) not in acked for f in due):
+                    early.append(t)
+        return early
 
 
 def fly_with_camera(ros_context, camera, **params):
-    """Fly 1.3 s with the camera; return, per period advance, (sim time, newest frame published,
-    newest frame acknowledged, camera absent)."""
+    """Fly 1.3 s with the camera; return the simulator node (destroyed)."""
     sim = make(ros_context, duration_s=1.3, camera_enabled=True, **params)
     fake = FakeControllers(ros_context)
-    advances = []
-    advance = sim._advance
-
-    def spy(commands):
-        advances.append((round(sim.sim.time, 6), sim._frame_published_ns * 1e-9,
-                         sim._frame_done_ns * 1e-9, sim.camera_absent))
-        advance(commands)
-    sim._advance = spy
     ex = SingleThreadedExecutor(context=ros_context)
     for node in (sim, fake.node, camera.node):
         ex.add_node(node)
     try:
         assert spin(ex, lambda: sim.done, 30.0)
-        return sim, advances
+        return sim
     finally:
         ex.shutdown()
         sim.destroy_node()
@@ -261,33 +231,30 @@ def fly_with_camera(ros_context, camera, **params):
 
 
 def test_camera_lockstep_advances_only_once_the_frames_before_are_acknowledged(ros_context):
-    camera = FakeCamera(ros_context, delay_s=0.03)
-    sim, advances = fly_with_camera(ros_context, camera,
-                                    camera_ack_topic='/rear/camera_frames_done')
-    assert sim.step_count == 20 and sim.camera_ack_timeouts == 0
+    camera = FakeCamera(ros_context, delay_s=0.2)  # slower than a period of the graph
+    sim = fly_with_camera(ros_context, camera, camera_ack_topic='/rear/camera_frames_done')
+    assert sim.step_count == 20 and sim.lockstep.camera_ack_timeouts == 0
     assert len(camera.acked) >= 38  # 30 Hz frames over 1.3 s, each answered
-    for t, published, done, absent in advances:
-        assert published >= 0.0 and done >= published and not absent, (t, published, done)
+    assert sum(kind == 'clock' for kind, _ in camera.log) >= 20
+    assert camera.ahead() == []
     # the negative control: without the acknowledgement topic the simulator runs ahead of a
-    # pipeline that needs 30 ms per frame
-    camera = FakeCamera(ros_context, delay_s=0.03)
-    _, advances = fly_with_camera(ros_context, camera)
-    assert any(done < published for _, published, done, _ in advances)
+    # pipeline that needs 1 s per frame (longer than a period takes even on a loaded machine)
+    camera = FakeCamera(ros_context, delay_s=1.0)
+    fly_with_camera(ros_context, camera)
+    assert camera.ahead()
 
 
 def test_a_silent_camera_pipeline_is_waited_for_once_then_rejoins(ros_context):
     # frames exposed in [0.5 s, 0.8 s) are never answered (a hung pipeline)
     camera = FakeCamera(ros_context, delay_s=0.0, silent=(0.5, 0.8))
-    sim, advances = fly_with_camera(ros_context, camera,
-                                    camera_ack_topic='/rear/camera_frames_done',
-                                    camera_ack_timeout_s=0.3)
+    sim = fly_with_camera(ros_context, camera, camera_ack_topic='/rear/camera_frames_done',
+                          camera_ack_timeout_s=1.0)
     assert sim.step_count == 20
-    assert sim.camera_ack_timeouts == 1 and not sim.camera_absent  # back in lockstep
-    absent = [t for t, _, _, a in advances if a]
-    assert absent and 0.5 <= min(absent) and max(absent) < 0.8 + 0.2, absent
-    for t, published, done, a in advances:
-        if t >= 0.8 + 0.2:
-            assert done >= published and not a, (t, published, done)
+    ls = sim.lockstep
+    assert ls.camera_ack_timeouts == 1 and not ls.camera_absent  # back in lockstep
+    assert not [t for t in camera.ahead() if t < 0.5]  # waited for before the silence
+    assert camera.ahead(since=0.8 + 0.2) == []  # and again after it
+    assert max(camera.frames) > 1.2
 
 
 def test_unknown_lockstep_vehicle_is_a_config_error(ros_context):

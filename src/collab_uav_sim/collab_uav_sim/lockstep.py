@@ -83,7 +83,7 @@ class LockstepConfig:
     resend_period_s: float = 0.25
     camera_sync: bool = False
     camera_ack_timeout_s: float = 2.0
-    settle_s: float = 0.5
+    settle_s: float = 0.5  # discovery matches the data connections after the graph shows a node
     watchdog_s: float = COMMAND_WATCHDOG_S
 
     def __post_init__(self):

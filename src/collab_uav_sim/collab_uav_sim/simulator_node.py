@@ -17,8 +17,11 @@ pipeline has acknowledged every frame already published (it returns each frame's
 is out or the frame is rejected): the fixes then reach the relative estimator within a period of sim
 time however slow the machine, instead of queueing behind a lockstep that outruns the camera node (a
 fresh-clone run saw fixes 3 s of sim time late and a 25 cm estimation error). A pipeline silent for
-``camera_ack_timeout_s`` is not waited for again until it answers. Real-time mode steps on the wall
-clock with the latest commands. A run is a pure function of the scenario and the seed.
+``camera_ack_timeout_s`` is not waited for again until it answers. The protocol is the pure state
+machine :mod:`collab_uav_sim.lockstep`; this node feeds it commands, acknowledgements, its
+publications and a 20 ms steady-clock tick, and does what it decides (start, re-send, advance).
+Real-time mode steps on the wall clock with the latest commands. A run is a pure function of the
+scenario and the seed.
 
 Faults: the scenario's ``faults:`` (collab_uav_sim.faults) are applied at exact sim times: camera
 frames dropped or rendered with the target displaced, sensor samples dropped or corrupted before
@@ -28,7 +31,6 @@ watchdog's 0.25 s, then hover). Active faults are listed in ``/diagnostics`` (va
 """
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass
 
@@ -49,15 +51,11 @@ from collab_uav_common.ros.entry import run_node
 from collab_uav_common.ros.parameters import declare_config
 from collab_uav_sim import sim_messages as sm
 from collab_uav_sim.faults import COMMAND_WATCHDOG_S, FaultSchedule
+from collab_uav_sim.lockstep import (ADVANCE, CAMERA_BACK, CAMERA_TIMEOUT, COMMAND_BACK,
+                                     COMMAND_LOST, RESEND, START, Decision, Lockstep,
+                                     LockstepConfig)
 from collab_uav_sim.scenario import Scenario, load_scenario
 from collab_uav_sim.sim_setup import build_simulation
-
-NS_PER_S = 1_000_000_000
-
-
-def to_ns(t_s: float) -> int:
-    return int(round(t_s * NS_PER_S))
-
 
 @dataclass(frozen=True)
 class SimulatorConfig:
@@ -136,10 +134,6 @@ class SimulatorNode(Node):
         self.faults = (FaultSchedule.from_scenario(self.scenario, self.names, seed)
                        if self.scenario is not None else FaultSchedule(()))
         self._active_faults: tuple[str, ...] = ()
-        for name in c.lockstep_vehicles:
-            if name not in self.names:
-                raise ConfigError(f'{name!r} is not a simulated vehicle ({", ".join(self.names)})',
-                                  key='lockstep_vehicles')
         self.ts = self.sim_config.physics.control_period
         self.duration_s = c.duration_s or (self.scenario.duration_s if self.scenario else 0.0)
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -148,7 +142,6 @@ class SimulatorNode(Node):
         self.clock_pub = self.create_publisher(ClockMsg, '/clock', qos.CLOCK)
         self.pubs: dict[str, dict[str, object]] = {}
         self.commands: dict[str, np.ndarray] = {n: np.zeros(4) for n in self.names}
-        self.pending: dict[str, dict[int, np.ndarray]] = {n: {} for n in self.names}
         for name in self.names:
             p = {
                 'mocap': self.create_publisher(PoseStamped, f'/mocap/{name}/pose', qos.SENSOR_OUT),
@@ -185,39 +178,30 @@ class SimulatorNode(Node):
         # Where the run is (waiting, running, complete), latched: a process that joins late, or
         # whose /clock subscription matched only after a short run ended, still learns the end.
         self.status_pub = self.create_publisher(String, '/sim/status', qos.LATCHED)
-        self.status_pub.publish(String(data='waiting'))
+        self.status = ''
+        self._set_status('waiting')
         self._published_refs = 0
         self._published_rel_refs = 0
         self._sent_refs: list[tuple[PoseStamped, object]] = []
         self.camera = None
         if c.camera_enabled:
             self._setup_camera()
-        # Camera-synchronous lockstep: the stamp of the last frame published and of the newest
-        # frame the camera pipeline has acknowledged (ns); an unanswering pipeline is 'absent'.
+        # Camera-synchronous lockstep: periods also wait for the camera pipeline's
+        # acknowledgements of the frames published.
         self.camera_sync = bool(c.camera_ack_topic) and c.camera_enabled and c.mode == 'lockstep'
-        self._frame_published_ns = -1
-        self._frame_done_ns = -1
-        self.camera_absent = False
-        self._camera_unanswered_ns = -1  # the frame its silence began with
-        self.camera_ack_timeouts = 0
         if self.camera_sync:
             self.create_subscription(Header, c.camera_ack_topic, self._on_frame_done, qos.STATE)
 
         # --- state of the run -------------------------------------------------------------------
+        # The lockstep protocol (collab_uav_sim.lockstep); in real time only its counters are read.
+        self.lockstep = Lockstep(LockstepConfig(
+            vehicles=tuple(c.lockstep_vehicles), period_s=self.ts,
+            command_timeout_s=c.command_timeout_s, startup_timeout_s=c.startup_timeout_s,
+            resend_period_s=c.resend_period_s, camera_sync=self.camera_sync,
+            camera_ack_timeout_s=c.camera_ack_timeout_s), self.names, time.monotonic())
         self.step_count = 0
-        self.command_timeouts = {n: 0 for n in self.names}
-        # Lockstep vehicles whose command stream is lost (a timeout), and the sim time of each
-        # vehicle's last command that came in time (the simulated bridge watchdog's reference).
-        self.absent: set[str] = set()
-        self._last_fresh_s = {n: 0.0 for n in self.names}
-        self.resends = 0
         self.last_flight_states: dict[str, str] = {}
         self.done = False
-        self._wait_started = time.monotonic()
-        self._last_publish = 0.0
-        self._started = False
-        self._ready_since: float | None = None
-        self._accepting = False
         self._truth = self.sim.truth()
         self._prev_truth = self._truth
         # Period 0 has no sensor samples yet (they come with steps): motion capture starts from
@@ -257,41 +241,14 @@ class SimulatorNode(Node):
         if self.config.mode == 'realtime':
             self.commands[name] = command
             return
-        if not self._accepting:
+        if self.done:
             return
-        stamp_ns = conversions.stamp_to_ns(msg.header.stamp)
-        now_ns = to_ns(self.sim.time)
-        if name in self.absent and now_ns - 2 * to_ns(self.ts) <= stamp_ns <= now_ns:
-            # Back: the lockstep ran on without it, so its answer to a recent period comes a
-            # period late; it is flown from now on (a late command, as over a real link) and the
-            # lockstep waits for it again.
-            self.absent.discard(name)
-            self.commands[name] = command
-            self._last_fresh_s[name] = self.sim.time
-            self.get_logger().info(f'{name}: cmd_vel is back at t={self.sim.time:.3f} s: '
-                                   f'in lockstep again')
-        if stamp_ns == now_ns:
-            # The first command for a period is the one: a controller whose steady-clock
-            # watchdog fired while we waited for another vehicle sends a hover with the same
-            # stamp afterwards, and that must not replace the command computed from our state.
-            self.pending[name].setdefault(stamp_ns, command)
-            self._maybe_advance()
+        self._do(self.lockstep.on_command(name, conversions.stamp_to_ns(msg.header.stamp),
+                                          command))
 
     def _on_frame_done(self, header: Header) -> None:
-        stamp_ns = conversions.stamp_to_ns(header.stamp)
-        self._frame_done_ns = max(self._frame_done_ns, stamp_ns)
-        if self.camera_absent and stamp_ns >= self._camera_unanswered_ns:
-            # it answers a frame from its silence on: wait for it again (it may be behind)
-            self.camera_absent = False
-            self.get_logger().info(f'camera pipeline answers again at t={self.sim.time:.3f} s: '
-                                   f'frames in lockstep again')
-        if self._accepting:
-            self._maybe_advance()
-
-    def _frames_answered(self) -> bool:
-        """Every frame published so far has been acknowledged (or is not waited for)."""
-        return (not self.camera_sync or self.camera_absent
-                or self._frame_done_ns >= self._frame_published_ns)
+        if not self.done:
+            self._do(self.lockstep.on_frame_done(conversions.stamp_to_ns(header.stamp)))
 
     def _on_action(self, name: str, action: str) -> None:
         getattr(self.sim, action)(name)
@@ -304,56 +261,42 @@ class SimulatorNode(Node):
         if self.config.mode == 'realtime':
             self._advance(dict(self.commands))
             return
-        now = time.monotonic()
-        if not self._started:
-            # Wait for every lockstep vehicle's controller to be in the graph, then a moment for
-            # the data connections to match (discovery finishes after the graph shows a node).
-            if self._ready_since is None and self._controllers_ready():
-                self._ready_since = now
-            settled = self._ready_since is not None and now - self._ready_since > 0.5
-            if settled or now - self._wait_started > self.config.startup_timeout_s:
-                self._started = True
-                self.status_pub.publish(String(data='running'))
-                self.scenario_pub.publish(String(data=self._scenario_json(self.sim.seed)))
-                self._publish_period()
-            return
-        waited = now - self._wait_started
-        timeout = (self.config.startup_timeout_s if self.step_count == 0 else
-                   self.config.command_timeout_s)
-        if waited > timeout:
-            stamp_ns = to_ns(self.sim.time)
-            for name in self.config.lockstep_vehicles:
-                if stamp_ns in self.pending[name] or name in self.absent:
-                    continue
-                self.command_timeouts[name] += 1
-                if self.step_count == 0:  # never commanded: start with its (zero) command
-                    self.pending[name][stamp_ns] = self.commands[name]
-                    continue
-                self.absent.add(name)
-                self.get_logger().warning(
-                    f'{name}: no cmd_vel for t={self.sim.time:.3f} s within {timeout} s: its '
-                    f'command stream is lost; its last command flies until '
+        self._do(self.lockstep.tick(time.monotonic(), self._controllers_ready))
+
+    def _do(self, decision: Decision) -> None:
+        """Log the lockstep's events, then carry out its decision."""
+        log = self.get_logger()
+        for e in decision.events:
+            if e.kind == COMMAND_LOST:
+                log.warning(
+                    f'{e.vehicle}: no cmd_vel for t={self.sim.time:.3f} s within {e.timeout_s} s: '
+                    f'its command stream is lost; its last command flies until '
                     f'{COMMAND_WATCHDOG_S} s after it, then it hovers (bridge watchdog); the '
                     f'lockstep no longer waits for it')
-            if not self._frames_answered():
-                self._camera_ack_timed_out(timeout)
-            self._maybe_advance()
-        elif (not self._frames_answered() and self.step_count > 0
-              and waited > self.config.camera_ack_timeout_s):
-            self._camera_ack_timed_out(self.config.camera_ack_timeout_s)
-            self._maybe_advance()
-        elif now - self._last_publish > self.config.resend_period_s:
-            self.resends += 1
+            elif e.kind == COMMAND_BACK:
+                log.info(f'{e.vehicle}: cmd_vel is back at t={self.sim.time:.3f} s: in lockstep '
+                         f'again')
+            elif e.kind == CAMERA_TIMEOUT:
+                log.warning(
+                    f'camera pipeline: no acknowledgement of the frame stamped '
+                    f'{e.frame_ns * 1e-9:.3f} s within {e.timeout_s} s; the lockstep goes on '
+                    f'without waiting for frames until it answers again')
+            elif e.kind == CAMERA_BACK:
+                log.info(f'camera pipeline answers again at t={self.sim.time:.3f} s: frames in '
+                         f'lockstep again')
+        if decision.action == START:
+            self._set_status('running')
+            self.scenario_pub.publish(String(data=self._scenario_json(self.sim.seed)))
+            self._publish_period()
+        elif decision.action == RESEND:
             self._publish_period(resend=True)
+        elif decision.action == ADVANCE:
+            self._advance(dict(decision.commands))
 
-    def _camera_ack_timed_out(self, timeout_s: float) -> None:
-        self.camera_ack_timeouts += 1
-        self.camera_absent = True
-        self._camera_unanswered_ns = self._frame_published_ns
-        self.get_logger().warning(
-            f'camera pipeline: no acknowledgement of the frame stamped '
-            f'{self._frame_published_ns * 1e-9:.3f} s within {timeout_s} s; the lockstep goes '
-            f'on without waiting for frames until it answers again')
+    def _set_status(self, status: str) -> None:
+        if status != self.status:
+            self.status = status
+            self.status_pub.publish(String(data=status))
 
     def _controllers_ready(self) -> bool:
         for name in self.config.lockstep_vehicles:
@@ -378,28 +321,12 @@ class SimulatorNode(Node):
                     return False
         return True
 
-    def _maybe_advance(self) -> None:
-        stamp_ns = to_ns(self.sim.time)
-        waiting = [n for n in self.config.lockstep_vehicles if n not in self.absent]
-        if all(stamp_ns in self.pending[n] for n in waiting) and self._frames_answered():
-            commands = {n: self.pending[n].pop(stamp_ns) for n in waiting}
-            for n in waiting:
-                self._last_fresh_s[n] = self.sim.time
-            for n in self.absent:  # what the bridge's command watchdog sends (case 1)
-                late = self.sim.time - self._last_fresh_s[n]
-                commands[n] = (self.commands[n] if late < COMMAND_WATCHDOG_S - 1e-9
-                               else np.zeros(4))
-            for n in self.names:
-                self.pending[n].clear()
-            self._advance(commands)
-
     def _advance(self, commands: dict[str, np.ndarray]) -> None:
         if self.done:
             return
         if self.duration_s and self.sim.time >= self.duration_s - 1e-9:
             self._finish()
             return
-        self._accepting = False
         for name, command in commands.items():
             self.commands[name] = np.asarray(command, dtype=float)
         # What reaches each vehicle over its link (a command_loss fault drops commands).
@@ -442,12 +369,12 @@ class SimulatorNode(Node):
         if unacked:
             self.get_logger().warning(f'not every reader acknowledged the last messages within '
                                       f'{FINAL_DELIVERY_S} s: {", ".join(sorted(unacked))}')
-        self.status_pub.publish(String(data='complete'))
+        self._set_status('complete')
         wall = time.monotonic() - self._wall_start
         self.get_logger().info(
             f'scenario complete at t={self.sim.time:.3f} s after {self.step_count} periods, '
             f'{wall:.1f} s wall ({self.sim.time / max(wall, 1e-9):.1f}x real time); command '
-            f'timeouts {self.command_timeouts}, resends {self.resends}')
+            f'timeouts {self.lockstep.command_timeouts}, resends {self.lockstep.resends}')
         self._publish_diagnostics()
 
     # ------------------------------------------------------------------------------ outputs
@@ -489,9 +416,7 @@ class SimulatorNode(Node):
         if resend or self.step_count == 0:
             for sample in self._last_mocap.values():
                 self._publish_mocap(sample)
-        self._last_publish = time.monotonic()
-        self._wait_started = self._last_publish if not resend else self._wait_started
-        self._accepting = True
+        self.lockstep.published(time.monotonic(), t, resend)
 
     def _publish_initial_imu(self) -> None:
         """An IMU sample at t = 0 from the initial truth (noise-free), like the initial motion
@@ -626,37 +551,38 @@ class SimulatorNode(Node):
                 self._initial_frame = (image, info)
             self.info_pub.publish(info)
             self.image_pub.publish(image)
-            self._frame_published_ns = conversions.stamp_to_ns(image.header.stamp)
+            self.lockstep.on_frame_published(conversions.stamp_to_ns(image.header.stamp))
 
     # ------------------------------------------------------------------------------ diagnostics
     def _publish_diagnostics(self) -> None:
         wall = time.monotonic() - self._wall_start
+        ls = self.lockstep
         values = {
             'sim_time_s': f'{self.sim.time:.3f}', 'periods': self.step_count,
             'real_time_factor': f'{self.sim.time / max(wall, 1e-9):.2f}',
-            'resends': self.resends, 'done': self.done,
+            'resends': ls.resends, 'done': self.done,
             'link_error_m': f'{self._truth.link_error:.2e}',
         }
-        for name, count in self.command_timeouts.items():
+        for name, count in ls.command_timeouts.items():
             values[f'command_timeouts_{name}'] = count
-        values['command_lost'] = ' '.join(sorted(self.absent)) or 'none'
+        values['command_lost'] = ' '.join(sorted(ls.absent)) or 'none'
         if self.camera is not None:
             values['frames_rendered'] = self.frames_rendered
             values['frames_dropped'] = self.frames_dropped
         if self.camera_sync:
-            values['camera_ack_timeouts'] = self.camera_ack_timeouts
-            values['camera_lockstep'] = 'absent' if self.camera_absent else 'waiting for frames'
+            values['camera_ack_timeouts'] = ls.camera_ack_timeouts
+            values['camera_lockstep'] = 'absent' if ls.camera_absent else 'waiting for frames'
         if self.faults:
             values['active_faults'] = ' '.join(self._active_faults) or 'none'
             values['faults_scheduled'] = len(self.faults.faults)
-        timeouts = sum(self.command_timeouts.values())
+        timeouts = sum(ls.command_timeouts.values())
         level = (conversions.WARN if timeouts or self._active_faults else conversions.OK)
-        message = 'scenario complete' if self.done else ('running' if self._started else
-                                                         'waiting for controllers')
+        message = 'scenario complete' if self.done else ('running' if self.status == 'running'
+                                                         else 'waiting for controllers')
         if timeouts:
             message += f'; {timeouts} command timeouts'
-        if self.absent:
-            message += f'; command stream lost, hovering: {", ".join(sorted(self.absent))}'
+        if ls.absent:
+            message += f'; command stream lost, hovering: {", ".join(sorted(ls.absent))}'
         if self._active_faults:
             message += f'; injected faults: {", ".join(self._active_faults)}'
         self.diag_pub.publish(conversions.diagnostic_array(
