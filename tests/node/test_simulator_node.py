@@ -1,8 +1,8 @@
-"""The simulator node in-process: its lockstep wiring, start-up and camera lockstep.
+"""The simulator node in-process: its lockstep wiring, start-up, camera lockstep and status.
 
 The protocol's rules are tested on a fake clock in tests/unit/test_lockstep.py; these tests fly
 the node with fake controllers (and a fake camera pipeline) to check what needs the node: the
-publications, the graph queries before the start, the stamps on the wire.
+publications, the graph queries before the start, the stamps on the wire, /sim/status.
 """
 from __future__ import annotations
 
@@ -285,3 +285,54 @@ def test_realtime_mode_paces_on_the_wall_clock(ros_context):
     finally:
         ex.shutdown()
         sim.destroy_node()
+
+
+class StatusWatcher:
+    """Collects /sim/status (latched) and /clock."""
+
+    def __init__(self, context):
+        from rclpy.node import Node
+        from std_msgs.msg import String
+
+        from collab_uav_common.ros import qos
+        self.node = Node('status_watcher', context=context)
+        self.statuses: list[str] = []
+        self.clock: list[float] = []
+        self.node.create_subscription(String, '/sim/status',
+                                      lambda m: self.statuses.append(m.data), qos.LATCHED)
+        self.node.create_subscription(Clock, '/clock', lambda m: self.clock.append(
+            m.clock.sec + m.clock.nanosec * 1e-9), 100)
+
+
+def test_realtime_status_says_running_while_it_runs_then_complete(ros_context):
+    sim = make(ros_context, mode='realtime', duration_s=3.0)
+    watcher = StatusWatcher(ros_context)
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(sim)
+    ex.add_node(watcher.node)
+    try:
+        assert spin(ex, lambda: 'running' in watcher.statuses, 10.0), watcher.statuses
+        assert not sim.done and sim.step_count < 46
+        assert spin(ex, lambda: watcher.statuses[-1:] == ['complete'], 20.0)
+        assert watcher.statuses.index('running') < watcher.statuses.index('complete')
+    finally:
+        ex.shutdown()
+        sim.destroy_node()
+        watcher.node.destroy_node()
+
+
+def test_lockstep_status_goes_waiting_running_complete(ros_context):
+    sim = make(ros_context, duration_s=0.26)
+    fake = FakeControllers(ros_context)
+    watcher = StatusWatcher(ros_context)
+    ex = SingleThreadedExecutor(context=ros_context)
+    for node in (sim, fake.node, watcher.node):
+        ex.add_node(node)
+    try:
+        assert spin(ex, lambda: watcher.statuses[-1:] == ['complete'], 10.0)
+        assert [s for s in watcher.statuses if s != 'waiting'] == ['running', 'complete']
+    finally:
+        ex.shutdown()
+        sim.destroy_node()
+        fake.node.destroy_node()
+        watcher.node.destroy_node()

@@ -21,7 +21,8 @@ fresh-clone run saw fixes 3 s of sim time late and a 25 cm estimation error). A 
 machine :mod:`collab_uav_sim.lockstep`; this node feeds it commands, acknowledgements, its
 publications and a 20 ms steady-clock tick, and does what it decides (start, re-send, advance).
 Real-time mode steps on the wall clock with the latest commands. A run is a pure function of the
-scenario and the seed.
+scenario and the seed. ``/sim/status`` (latched) says ``waiting``, ``running`` once the first
+period is out (lockstep) or the first tick stepped (real time), and ``complete`` at the end.
 
 Faults: the scenario's ``faults:`` (collab_uav_sim.faults) are applied at exact sim times: camera
 frames dropped or rendered with the target displaced, sensor samples dropped or corrupted before
@@ -259,6 +260,7 @@ class SimulatorNode(Node):
         if self.done:
             return
         if self.config.mode == 'realtime':
+            self._set_status('running')
             self._advance(dict(self.commands))
             return
         self._do(self.lockstep.tick(time.monotonic(), self._controllers_ready))
