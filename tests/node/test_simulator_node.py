@@ -1,4 +1,4 @@
-"""The simulator node in-process: its lockstep wiring, start-up, camera lockstep and status.
+"""The simulator node in-process: its lockstep wiring, start-up, camera lockstep, status and hold.
 
 The protocol's rules are tested on a fake clock in tests/unit/test_lockstep.py; these tests fly
 the node with fake controllers (and a fake camera pipeline) to check what needs the node: the
@@ -215,7 +215,7 @@ class FakeCamera:
 
 def fly_with_camera(ros_context, camera, **params):
     """Fly 1.3 s with the camera; return the simulator node (destroyed)."""
-    sim = make(ros_context, duration_s=1.3, camera_enabled=True, **params)
+    sim = make(ros_context, duration_s=1.3, camera_enabled=True, hold_at_end=False, **params)
     fake = FakeControllers(ros_context)
     ex = SingleThreadedExecutor(context=ros_context)
     for node in (sim, fake.node, camera.node):
@@ -322,7 +322,7 @@ def test_realtime_status_says_running_while_it_runs_then_complete(ros_context):
 
 
 def test_lockstep_status_goes_waiting_running_complete(ros_context):
-    sim = make(ros_context, duration_s=0.26)
+    sim = make(ros_context, duration_s=0.26, hold_at_end=False)
     fake = FakeControllers(ros_context)
     watcher = StatusWatcher(ros_context)
     ex = SingleThreadedExecutor(context=ros_context)
@@ -336,3 +336,65 @@ def test_lockstep_status_goes_waiting_running_complete(ros_context):
         sim.destroy_node()
         fake.node.destroy_node()
         watcher.node.destroy_node()
+
+
+def fly_to_the_end(ros_context, **params):
+    """Fly 0.26 s with both controllers; return (sim, watcher, fake, executor, clocks at end)."""
+    sim = make(ros_context, duration_s=0.26, **params)
+    fake = FakeControllers(ros_context)
+    watcher = StatusWatcher(ros_context)
+    ex = SingleThreadedExecutor(context=ros_context)
+    for node in (sim, fake.node, watcher.node):
+        ex.add_node(node)
+    assert spin(ex, lambda: sim.done, 10.0)
+    return sim, watcher, fake, ex
+
+
+def test_at_the_end_it_holds_the_final_state_on_the_wall_clock(ros_context):
+    sim, watcher, fake, ex = fly_to_the_end(ros_context)  # hold_at_end: on by default
+    try:
+        end = sim.sim.time
+        n_clock, n_mocap = len(watcher.clock), len(fake.mocap_stamps['front'])
+        start = time.monotonic()
+        assert spin(ex, lambda: len(watcher.clock) >= n_clock + 6, 10.0)
+        wall = time.monotonic() - start
+        held = watcher.clock[n_clock + 1:]
+        assert held and all(abs(t - end) < 1e-9 for t in held)  # frozen at the end time
+        assert len(fake.mocap_stamps['front']) > n_mocap + 3
+        assert all(abs(t - end) < 1e-9 for t in fake.mocap_stamps['front'][n_mocap + 1:])
+        assert wall > 4 * 0.065 * 0.9  # paced by the control period, not flooded
+        # the controllers answer the held state; nothing more is flown
+        assert sim.step_count == 4 and sim.sim.time == end
+        assert watcher.statuses[-1] == 'complete'
+    finally:
+        ex.shutdown()
+        for node in (sim, fake.node, watcher.node):
+            node.destroy_node()
+
+
+def test_without_hold_at_end_it_goes_quiet(ros_context):
+    sim, watcher, fake, ex = fly_to_the_end(ros_context, hold_at_end=False)
+    try:
+        n_clock = len(watcher.clock)
+        spin(ex, lambda: False, 1.0)
+        assert len(watcher.clock) <= n_clock + 1  # at most the final period, still in flight
+        assert sim.held_publications == 0 and watcher.statuses[-1] == 'complete'
+    finally:
+        ex.shutdown()
+        for node in (sim, fake.node, watcher.node):
+            node.destroy_node()
+
+
+@pytest.mark.parametrize('realtime', [False, True])
+def test_collab_uav_mission_turns_the_hold_off(tmp_path, realtime):
+    """A mission stops the graph at 'complete' and computes its metrics from the bag: the
+    simulator it starts must end quiet."""
+    import argparse
+
+    from collab_uav_sim.scenario import load_scenario
+    from collab_uav_sim.tools.mission import graph_specs
+    args = argparse.Namespace(realtime=realtime, record_images=False)
+    specs = {s.name: s for s in graph_specs(load_scenario('step_x'), tmp_path, args, 5.0, 1)}
+    sim_args = list(specs['simulator'].ros_args)
+    assert 'hold_at_end:=false' in sim_args
+    assert sim_args[sim_args.index('hold_at_end:=false') - 1] == '-p'

@@ -22,7 +22,10 @@ machine :mod:`collab_uav_sim.lockstep`; this node feeds it commands, acknowledge
 publications and a 20 ms steady-clock tick, and does what it decides (start, re-send, advance).
 Real-time mode steps on the wall clock with the latest commands. A run is a pure function of the
 scenario and the seed. ``/sim/status`` (latched) says ``waiting``, ``running`` once the first
-period is out (lockstep) or the first tick stepped (real time), and ``complete`` at the end.
+period is out (lockstep) or the first tick stepped (real time), and ``complete`` at the end; with
+``hold_at_end`` the simulator then keeps re-publishing the final state (clock, motion capture,
+ground truth frozen at the end time) every control period of wall time, so a graph started by
+hand does not go quiet.
 
 Faults: the scenario's ``faults:`` (collab_uav_sim.faults) are applied at exact sim times: camera
 frames dropped or rendered with the target displaced, sensor samples dropped or corrupted before
@@ -114,6 +117,11 @@ class SimulatorConfig:
         [], 'lockstep: before the first period, also wait until each of these nodes subscribes '
         "to every vehicle's motion capture (an observer that must see the flight from t = 0, "
         "e.g. a test's wall-clock watcher)", read_only=True)
+    hold_at_end: bool = param(
+        True, 'at the end of the scenario, keep re-publishing the final state (clock, motion '
+        'capture, ground truth frozen at the end time) every control period of wall time until '
+        'stopped, so a graph started by hand stays inspectable; collab-uav mission sets false',
+        read_only=True)
 
 
 #: At the end of a run, wait at most this long (wall) for the readers to acknowledge [s].
@@ -203,6 +211,8 @@ class SimulatorNode(Node):
         self.step_count = 0
         self.last_flight_states: dict[str, str] = {}
         self.done = False
+        self._hold_timer = None
+        self.held_publications = 0
         self._truth = self.sim.truth()
         self._prev_truth = self._truth
         # Period 0 has no sensor samples yet (they come with steps): motion capture starts from
@@ -377,7 +387,32 @@ class SimulatorNode(Node):
             f'scenario complete at t={self.sim.time:.3f} s after {self.step_count} periods, '
             f'{wall:.1f} s wall ({self.sim.time / max(wall, 1e-9):.1f}x real time); command '
             f'timeouts {self.lockstep.command_timeouts}, resends {self.lockstep.resends}')
+        if self.config.hold_at_end:
+            # A graph started by hand keeps a state to inspect: its controllers answer each
+            # re-sent period with a command, which is no longer flown.
+            self._hold_timer = self.create_timer(self.ts, self._publish_held, clock=self.steady)
+            self.get_logger().info(
+                f'holding the final state: /clock, motion capture and ground truth stay at '
+                f't={self.sim.time:.3f} s, re-published every {self.ts} s (wall) until stopped '
+                f'(hold_at_end:=false ends quiet)')
         self._publish_diagnostics()
+
+    def _publish_held(self) -> None:
+        """Re-publish the final period: /clock, ground truth and motion capture at the end time."""
+        t = self.sim.time
+        self.clock_pub.publish(ClockMsg(clock=conversions.seconds_to_stamp(t)))
+        truth = self._truth
+        for i, name in enumerate(self.names):
+            self.pubs[name]['truth'].publish(sm.pose_msg(t, 'map', truth.uav_position[i],
+                                                         truth.uav_quaternion[i]))
+        self.load_pub.publish(sm.pose_msg(t, 'map', truth.load_position, truth.load_quaternion))
+        if truth.relative_position is not None:
+            self.relative_pub.publish(sm.pose_msg(
+                t, 'rear/base_link', truth.relative_position,
+                quaternion_from_rpy(0.0, 0.0, float(truth.relative_yaw))))
+        for sample in self._last_mocap.values():
+            self._publish_mocap(sample)
+        self.held_publications += 1
 
     # ------------------------------------------------------------------------------ outputs
     def _publish_period(self, resend: bool = False) -> None:
@@ -581,6 +616,9 @@ class SimulatorNode(Node):
         level = (conversions.WARN if timeouts or self._active_faults else conversions.OK)
         message = 'scenario complete' if self.done else ('running' if self.status == 'running'
                                                          else 'waiting for controllers')
+        if self._hold_timer is not None:
+            message += '; holding the final state'
+            values['holding_final_state'] = True
         if timeouts:
             message += f'; {timeouts} command timeouts'
         if ls.absent:

@@ -74,7 +74,7 @@ def graph_specs(scenario: Scenario, out: Path, args: argparse.Namespace,
         recorder.append('--include-images')
     mode = 'realtime' if args.realtime else scenario.mode
     sim_args = ['-p', f'scenario:={scenario.source}', '-p', f'seed:={seed}',
-                '-p', 'wait_for_recorder:=collab_uav_recorder',
+                '-p', 'wait_for_recorder:=collab_uav_recorder', '-p', 'hold_at_end:=false',
                 '-p', f'duration_s:={duration_s}', '-p', f'mode:={mode}']
     if scenario.relative_state == 'camera':
         sim_args += ['-p', 'camera_enabled:=true']
