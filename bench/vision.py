@@ -19,7 +19,7 @@ import numpy as np
 from collab_uav_estimation.rpnp import solve_rpnp
 from collab_uav_estimation.segmentation import undistort_points
 from collab_uav_estimation.target_pose import VisionPipeline
-from collab_uav_estimation.vision_model import (
+from collab_uav_common.vision_model import (
     load_camera_model,
     load_target_model,
     rotation_from_rpy,

@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 import pytest
 
 from collab_uav_common import schema as s
+from collab_uav_common.config import load_validated
 from collab_uav_common.errors import ConfigError
 
 AXIS = s.Mapping({'Q': s.Field(s.Sequence(s.Number(low=0.0), length=2)),
@@ -98,9 +99,9 @@ def test_load_reads_a_file_and_names_it(tmp_path):
     f = tmp_path / 'w.yaml'
     f.write_text('axes: [{Q: [1, 2], R: 0}]\n')
     with pytest.raises(ConfigError, match=f"{f}: key 'axes\\[0\\].R': must be > 0.0"):
-        s.load(DOC, f)
+        load_validated(DOC, f)
     f.write_text('axes: [{Q: [1, 2], R: 1}\n')
     with pytest.raises(ConfigError, match=r'w.yaml: not valid YAML: .* at line 2, column 1$'):
-        s.load(DOC, f)
+        load_validated(DOC, f)
     with pytest.raises(ConfigError, match='absent.yaml: configuration file not found'):
-        s.load(DOC, tmp_path / 'absent.yaml')
+        load_validated(DOC, tmp_path / 'absent.yaml')

@@ -15,7 +15,7 @@ from collab_uav_estimation.segmentation import (MarkerSegmenter, SegmentationErr
                                                 bgr_to_ycbcr, build_colour_lut, classify_pixels,
                                                 evaluate_colour_models, fit_colour_models,
                                                 undistort_points)
-from collab_uav_estimation.vision_model import (SegmentationParams, colour_models_from_mapping,
+from collab_uav_common.vision_model import (SegmentationParams, colour_models_from_mapping,
                                                 load_camera_model, load_colour_models,
                                                 load_target_model)
 from collab_uav_sim.camera_render import CameraRenderer, RenderSettings

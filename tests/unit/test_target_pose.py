@@ -13,7 +13,7 @@ from scipy.spatial.transform import Rotation
 from collab_uav_estimation.segmentation import Blob
 from collab_uav_estimation.target_pose import (TargetPoseEstimator, VisionPipeline,
                                                relative_pose_from_camera_pose, yaw_of_rotation)
-from collab_uav_estimation.vision_model import (PoseParams, load_camera_model,
+from collab_uav_common.vision_model import (PoseParams, load_camera_model,
                                                 load_target_model, rotation_from_rpy)
 from collab_uav_sim.camera_render import CameraRenderer, RenderSettings, pose_target_in_camera
 
@@ -279,7 +279,7 @@ def test_non_planar_variant_with_two_markers_out_of_plane_is_measured() -> None:
                               R_body_target=target.R_body_target,
                               p_body_target=target.p_body_target,
                               rng=np.random.default_rng(1))
-    from collab_uav_estimation.vision_model import (load_colour_models,
+    from collab_uav_common.vision_model import (load_colour_models,
                                                     load_segmentation_params)
     pipeline = VisionPipeline(target, camera, load_colour_models(), load_segmentation_params(),
                               use_roi=False)

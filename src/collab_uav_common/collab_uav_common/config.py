@@ -127,3 +127,11 @@ def _yaml_reason(err: yaml.YAMLError) -> str:
     if problem and mark is not None:
         return f'{problem} at line {mark.line + 1}, column {mark.column + 1}'
     return ' '.join(str(err).split())
+
+
+def load_validated(file_schema: schema.Schema, path_or_name: str | os.PathLike[str]
+                   ) -> tuple[Any, str]:
+    """Read a YAML file (a path, or a configuration file by name) and validate it by
+    ``file_schema``; returns the validated value and the path it was read from."""
+    path = resolve_path(path_or_name)
+    return schema.validate(file_schema, load_yaml(path), path), str(path)

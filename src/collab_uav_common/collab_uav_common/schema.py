@@ -31,7 +31,7 @@ from collab_uav_common.errors import ConfigError
 
 __all__ = [
     'Schema', 'Number', 'Integer', 'Boolean', 'Text', 'Sequence', 'Mapping', 'Field', 'OneOf',
-    'Anything', 'Record', 'REQUIRED', 'OPTIONAL', 'validate', 'load', 'record_of', 'build_record',
+    'Anything', 'Record', 'REQUIRED', 'OPTIONAL', 'validate', 'record_of', 'build_record',
 ]
 
 
@@ -355,14 +355,3 @@ def build_record(cls: type, value: Any, source: str | os.PathLike[str] | None = 
                  key: str = '', **record_options: Any) -> Any:
     """Build the frozen dataclass ``cls`` from ``value`` by :func:`record_of` (no overrides)."""
     return validate(record_of(cls, **record_options), value, source, key)
-
-
-def load(schema: Schema, path_or_name: str | os.PathLike[str]) -> tuple[Any, str]:
-    """Read a YAML file (a path, or a configuration file by name) and validate it.
-
-    Returns the validated value and the path it was read from (for later messages).
-    """
-    from collab_uav_common.config import load_yaml, resolve_path
-
-    path = resolve_path(path_or_name)
-    return validate(schema, load_yaml(path), path), str(path)

@@ -30,7 +30,7 @@ import yaml
 
 from collab_uav_estimation.segmentation import (SegmentationError, evaluate_colour_models,
                                                 fit_colour_models)
-from collab_uav_estimation.vision_model import colour_models_to_mapping, load_target_model
+from collab_uav_common.vision_model import colour_models_to_mapping, load_target_model
 
 _IMAGE_SUFFIXES = ('.png', '.jpg', '.jpeg', '.bmp', '.tif', '.tiff')
 

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from collab_uav_estimation.vision_model import (CameraModel, ColourModel, ColourModelSet,
+from collab_uav_common.vision_model import (CameraModel, ColourModel, ColourModelSet,
                                                 SegmentationParams)
 
 __all__ = ['SegmentationError', 'Blob', 'bgr_to_ycbcr', 'features_of_bgr', 'mahalanobis_d2',

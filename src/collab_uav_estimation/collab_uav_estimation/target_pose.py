@@ -27,7 +27,7 @@ from collab_uav_common.errors import ConfigError
 from collab_uav_estimation.rpnp import (PnPError, PnPSolution, _so3_exp, pose_covariance,
                                         solve_rpnp)
 from collab_uav_estimation.segmentation import Blob, MarkerSegmenter, undistort_points
-from collab_uav_estimation.vision_model import (CameraModel, ColourModelSet, PoseParams,
+from collab_uav_common.vision_model import (CameraModel, ColourModelSet, PoseParams,
                                                 SegmentationParams, TargetModel,
                                                 load_camera_model, load_colour_models,
                                                 load_pose_params, load_segmentation_params,

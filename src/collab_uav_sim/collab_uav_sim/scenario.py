@@ -186,6 +186,8 @@ def load_scenario(name_or_file: str) -> Scenario:
         front_yaw_gain=data['front_yaw_gain'],
         rear_yaw_gain=data['rear_yaw_gain'],
     )
-    from collab_uav_sim.sim_setup import scenario_sim_config
-    scenario_sim_config(scenario)  # its sim: overrides on sim.yaml: a bad key is named now
+    from collab_uav_sim.sim_config import sim_config_with_overrides
+    # its sim: overrides on sim.yaml: a bad key is named now
+    sim_config_with_overrides(scenario.sim_overrides, scenario.initial_airborne,
+                              scenario.initial_height_m, scenario.source)
     return scenario

@@ -7,6 +7,7 @@ REP 103 (world ENU with z = 0 on the floor, bodies FLU).
 from __future__ import annotations
 
 import copy
+from collections.abc import Mapping
 import math
 from dataclasses import dataclass, field, replace
 from os import PathLike
@@ -316,3 +317,43 @@ def load_sim_config(path: str | PathLike[str] | None = None) -> SimConfig:
     data = load_yaml(target)
     src = str(Path(path)) if path is not None else str(config_path('sim'))
     return sim_config_from_mapping(copy.deepcopy(data), source=src)
+
+
+def deep_merge(base: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any]:
+    """``base`` with ``overrides`` merged in: mappings recursively, anything else replaced.
+
+    The ``uavs`` list is merged by UAV name, so a scenario can change one UAV's field.
+    """
+    out = copy.deepcopy(base)
+    for key, value in overrides.items():
+        if key == 'uavs' and isinstance(value, list) and isinstance(out.get(key), list):
+            by_name = {u.get('name'): u for u in out[key] if isinstance(u, dict)}
+            for u in value:
+                if isinstance(u, dict) and u.get('name') in by_name:
+                    by_name[u['name']].update(copy.deepcopy(u))
+                else:
+                    out[key].append(copy.deepcopy(u))
+        elif isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = deep_merge(out[key], value)
+        else:
+            out[key] = copy.deepcopy(value)
+    return out
+
+
+def sim_config_with_overrides(overrides: Mapping[str, Any], initial_airborne: bool = False,
+                              initial_height_m: float = 1.0, overrides_source: str = '',
+                              sim_config_file: str = '') -> SimConfig:
+    """sim.yaml (or ``sim_config_file``) with a scenario's ``sim:`` overrides merged in; an
+    airborne start also sets the initial flight state and take-off altitude."""
+    path = sim_config_file or str(config_path('sim'))
+    data = load_yaml(path)
+    if not overrides and not initial_airborne:
+        return sim_config_from_mapping(data, source=path)
+    merged = dict(overrides)
+    if initial_airborne:
+        merged.setdefault('initial_flight_state', 'hovering')
+        vehicle = dict(merged.get('vehicle', {}))
+        vehicle.setdefault('takeoff_altitude', initial_height_m)
+        merged['vehicle'] = vehicle
+    return sim_config_from_mapping(deep_merge(data, merged),
+                                   source=f'{path} with the sim: overrides of {overrides_source}')

@@ -1,4 +1,5 @@
-"""Camera, target and colour-model descriptions for the vision pipeline, and their YAML loaders.
+"""Camera, target and colour-model descriptions and their YAML loaders, shared by the simulator's
+camera renderer and the vision pipeline (one parser per file kind).
 
 Files: ``config/camera_front.yaml`` (intrinsics, distortion, camera mounting on the rear body) and
 ``config/target.yaml`` (marker geometry, colours, colour models, segmentation and pose gates,
