@@ -12,15 +12,17 @@ on scheduling. Watchdogs run on a fake steady clock that does not advance, so no
 (a wall-clock artefact) can slip in. A period whose command does not come back within a second is
 re-sent, as the simulator does (the nodes answer a repeated sample with the same command).
 
-Tolerance: the commands must agree to 1e-9 (fractions of full tilt / climb rate). The inputs are
-the same float64 values and the code is the same, so any difference is a change of behaviour
-(gains, filters, state construction) — which is what these tests are for. After such a deliberate
-change, regenerate the bags (tests/data/README.md).
+Tolerance: the commands must agree to 1e-6 (fractions of full tilt / climb rate). The inputs are
+the same float64 values, but the bags were written on another CPU, whose LAPACK rounds the gain
+design differently (the gains agree to 1e-6, tests/unit/test_lqr_design.py); a change of
+behaviour (gains, filters, state construction) moves a command by more than 1e-3
+(test_a_changed_controller_would_be_caught), which is what these tests are for. After such a
+deliberate change, regenerate the bags (tests/data/README.md). The report is compared the same
+way: its numbers to a unit of metrics.json's sixth decimal, its structure exactly.
 """
 from __future__ import annotations
 
 import json
-import time
 from pathlib import Path
 
 import numpy as np
@@ -38,10 +40,14 @@ from collab_uav_common.ros.conversions import seconds_to_stamp
 from collab_uav_sim.bag_reader import bag_info, iter_raw, read_bag
 from collab_uav_sim.scenario import load_scenario
 from collab_uav_sim.tools.common import message_class
+from support.clocks import FrozenSteadyClock
+from support.compare import assert_numbers_close
+from support.ros import spin_until
 
 DATA = Path(__file__).resolve().parents[1] / 'data'
 BAGS = sorted(p.name for p in DATA.iterdir() if (p / 'bag' / 'metadata.yaml').is_file())
-COMMAND_ATOL = 1e-9
+COMMAND_ATOL = 1e-6
+METRICS_ABS = 1.5e-6  # metrics.json rounds to 6 decimals: one unit, plus the rounding
 
 REFERENCE_TOPICS = ('/front/reference', '/rear/relative_reference')
 REPORT_TOPICS = ('/sim/front/pose', '/sim/relative_pose')
@@ -62,13 +68,6 @@ LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
 # stamp (camera_sync 'exact', as collab-uav mission runs lockstep camera scenarios), so its commands
 # replay exactly whatever order the executor runs the callbacks in. (This test found the race
 # when the controller combined the newest samples by arrival.)
-
-
-class FrozenSteadyClock:
-    """A steady clock that never advances: inputs never go stale, the watchdog never hovers."""
-
-    def __call__(self) -> float:
-        return 1000.0
 
 
 def stamp_s(msg) -> float:
@@ -92,15 +91,6 @@ def raw_messages(bag: Path, topics) -> dict[str, list]:
 
 def scenario_of(bag: Path) -> dict:
     return json.loads(raw_messages(bag, ['/sim/scenario'])['/sim/scenario'][-1].data)
-
-
-def spin_until(executor, predicate, timeout_s: float) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        executor.spin_once(timeout_sec=0.01)
-        if predicate():
-            return True
-    return predicate()
 
 
 class Replay:
@@ -180,9 +170,8 @@ class Replay:
                 self.recorder.discover()
                 ok = ok and set(self.recorded_topics) <= set(self.recorder.topics)
             return ok
-        assert spin_until(self.executor, matched, 20.0), 'the replay graph did not connect'
-        time.sleep(0.2)
-        spin_until(self.executor, lambda: False, 0.2)
+        # Matched on the writers' side: a reliable sample published now reaches every reader.
+        assert spin_until(self.executor, matched, 30.0), 'the replay graph did not connect'
 
     def _publish_references(self, msgs: dict[str, list]) -> None:
         # All of them first: they take effect at their header stamps (ReferenceSchedule), as the
@@ -305,7 +294,7 @@ def test_report_of_the_replay_equals_the_report_at_recording_time(ros_context, n
         replay.close()
     metrics = report_bag(tmp_path / 'replayed', tmp_path / 'report', plots=False)
     recorded = json.loads((DATA / name / 'metrics.json').read_text())
-    assert metrics == recorded
+    assert_numbers_close(metrics, recorded, rel=1e-6, abs_=METRICS_ABS)
     # and the re-recorded bag carries the nodes' outputs, one command per period
     counts = {t: len(v) for t, v in read_bag(tmp_path / 'replayed',
                                             ['/front/cmd_vel', '/rear/cmd_vel']).items()}

@@ -349,13 +349,81 @@ def test_weights_validation_names_the_key():
 # ---------------------------------------------------------------- identification
 
 
-def test_identification_regenerates_the_stored_model(tmp_path, model):
-    out = tmp_path / "regen.yaml"
+# What the fit determines, and so what a regeneration must reproduce: the gain tables are known to
+# SIGMA (half their last digit), and each parameter to its 1-sigma uncertainty from the fit's
+# covariance (Gauss-Newton, tables plus prior).  Another CPU's LAPACK moves a weakly identified
+# parameter by ~1e-6 relative (~1e-4 of its sigma); a changed fit moves it by a sizeable fraction.
+PARAM_SIGMA_FRACTION = 0.01
+GAIN_ATOL = 1e-6
+
+
+def _signed_fit_params(tf: dict, axis: str) -> dict[str, float]:
+    """Magnitude parameters of an axis from a model file's tf block (code-signed)."""
+    return {k: abs(float(tf[k])) for k in identification.DEVKIT[axis]}
+
+
+def _fit_relative_sigma(axis: str, params: dict[str, float]) -> dict[str, float]:
+    """1-sigma relative uncertainty of each parameter: sqrt(diag((J^T J)^-1)) in log-parameters,
+    J the Jacobian of the fit's own residual vector (tables / SIGMA, prior) at ``params``."""
+    names = list(params)
+    p = np.array([params[k] for k in names])
+    table = paper_gains()
+
+    def tables(lp: np.ndarray) -> np.ndarray:
+        g = identification.paper_axis_gains(axis, dict(zip(names, p * np.exp(lp), strict=True)))
+        return np.concatenate([g[v] - table[v][axis] for v in VEHICLES]) / identification.SIGMA
+
+    h = 1e-6
+    step = np.eye(len(names)) * h
+    jac = np.column_stack([(tables(step[i]) - tables(-step[i])) / (2 * h)
+                           for i in range(len(names))])
+    jac = np.vstack([jac, identification.DEFAULT_PRIOR_WEIGHT * np.eye(len(names))])
+    cov = np.linalg.inv(jac.T @ jac)
+    return dict(zip(names, np.sqrt(np.diag(cov)), strict=True))
+
+
+@pytest.fixture(scope="module")
+def regenerated(tmp_path_factory):
+    out = tmp_path_factory.mktemp("identification") / "regen.yaml"
     assert identification.main(["--output", str(out)]) == 0
-    regen = load_model(out)
+    return out
+
+
+def test_identification_regenerates_the_stored_model(regenerated, model, weights, gains):
+    """Judged by behaviour, not by the stored file's last digits (which another CPU's rounding
+    changes): the regenerated model reproduces Tables 3/4 as well as the stored one, designs the
+    same gains to 1e-6, and each parameter agrees to a hundredth of what the fit determines."""
+    stored_doc = yaml.safe_load(default_model_path().read_text(encoding="utf-8"))
+    regen_doc = yaml.safe_load(regenerated.read_text(encoding="utf-8"))
+    regen = load_model(regenerated)
+    table = paper_gains()
+    regen_gains = design_gains(regen, weights)
     for axis in AXES:
-        np.testing.assert_allclose(regen.axis(axis).A, model.axis(axis).A, rtol=1e-6, atol=1e-9)
-        np.testing.assert_allclose(regen.axis(axis).B, model.axis(axis).B, rtol=1e-6, atol=1e-9)
+        stored_p = _signed_fit_params(stored_doc["axes"][axis]["tf"], axis)
+        regen_p = _signed_fit_params(regen_doc["axes"][axis]["tf"], axis)
+        sigma = _fit_relative_sigma(axis, stored_p)
+        for k, v in stored_p.items():
+            assert abs(math.log(regen_p[k] / v)) <= PARAM_SIGMA_FRACTION * sigma[k], \
+                (axis, k, regen_p[k], v, sigma[k])
+        # the tables, as well as the stored model reproduces them (within a tenth of SIGMA)
+        errs = identification.paper_axis_gains(axis, regen_p)
+        worst = max(float(np.max(np.abs(errs[v] - table[v][axis]))) for v in VEHICLES)
+        stored_worst = stored_doc["axes"][axis]["table_max_error"]
+        assert worst <= stored_worst + 0.1 * identification.SIGMA, (axis, worst, stored_worst)
+        assert worst <= TABLE_TOL
+        for vehicle in VEHICLES:
+            np.testing.assert_allclose(regen_gains[vehicle][axis], gains[vehicle][axis],
+                                       rtol=0, atol=GAIN_ATOL, err_msg=f"{vehicle} {axis}")
+
+
+def test_regeneration_check_catches_a_changed_fit(model_dict):
+    """The parameter bound is not vacuous: the same fit with a prior weight of 27 instead of 30
+    (a deliberate change of the identification) moves some parameter beyond it."""
+    fit = identification.fit_axis("x", prior_weight=27.0)
+    stored_p = _signed_fit_params(model_dict["axes"]["x"]["tf"], "x")
+    sigma = _fit_relative_sigma("x", stored_p)
+    worst = max(abs(math.log(fit.params[k] / v)) / sigma[k] for k, v in stored_p.items())
+    assert worst > PARAM_SIGMA_FRACTION, worst
 
 
 def test_devkit_pitch_model_alone_reproduces_the_x_tables():
