@@ -48,11 +48,15 @@ bench: $(STAMP)
 	$(VPY) -m collab_uav_sim.tools.bench
 
 # Coverage-guided fuzzing of navdata, AT and PaVE parsing (reliability case 4; the nightly job).
+# Corpora and crash inputs go to build/fuzz/<target>/ (ignored by git), never the repository root.
 FUZZ_SECONDS ?= 600
+FUZZ_DIR := build/fuzz
 fuzz: $(STAMP)
 	$(VPY) -m pip install --disable-pip-version-check -q -r requirements-fuzz.txt
 	@for target in navdata at pave; do \
-	    $(VPY) tests/fuzz/fuzz_codecs.py $$target --seconds $(FUZZ_SECONDS) || exit 1; \
+	    mkdir -p $(FUZZ_DIR)/$$target && \
+	    $(VPY) tests/fuzz/fuzz_codecs.py $$target $(FUZZ_DIR)/$$target/corpus \
+	        --seconds $(FUZZ_SECONDS) --artifacts $(FUZZ_DIR)/$$target || exit 1; \
 	done
 
 clean:

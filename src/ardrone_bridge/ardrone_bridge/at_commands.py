@@ -649,8 +649,10 @@ def parse_at_datagram(data: bytes | bytearray | memoryview) -> AtDatagram:
     (commands are never split across datagrams, so it is damaged).
 
     Raises:
-        AtCommandError: ``not_bytes``, or ``too_long`` for a datagram over
-            1024 bytes (the Developer Guide says it is rejected entirely).
+        AtCommandError: ``not_bytes`` for a non-bytes argument, or ``too_long``
+            for a datagram over ``MAX_DATAGRAM_BYTES`` (1024; the Developer Guide
+            says the drone rejects it entirely); nothing else, for any bytes.
+            Callers that take datagrams off the wire (the emulator) catch it.
     """
     if not isinstance(data, (bytes, bytearray, memoryview)):
         raise AtCommandError("not_bytes", f"expected bytes, got {type(data).__name__}")

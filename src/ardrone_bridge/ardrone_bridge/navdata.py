@@ -1014,8 +1014,12 @@ def decode_navdata(data: bytes | bytearray | memoryview) -> NavdataPacket:
     """Decode one navdata datagram.
 
     Raises:
-        NavdataError: for every malformed input (see the module docstring for
-            the reasons); no other exception escapes.
+        NavdataError: for every malformed input, with reason ``not_bytes``,
+            ``truncated``, ``bad_magic``, ``bad_option_size``, ``option_overrun``,
+            ``too_many_options``, ``missing_checksum``, ``bad_checksum_option``,
+            ``trailing_data`` or ``bad_checksum``; no other exception escapes
+            (``malformed`` wraps an internal error of the decoder: a bug, never
+            the answer to an input).
     """
     if not isinstance(data, (bytes, bytearray, memoryview)):
         raise NavdataError("not_bytes", f"expected bytes, got {type(data).__name__}")

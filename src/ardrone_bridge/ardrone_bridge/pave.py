@@ -152,7 +152,9 @@ def parse_pave_header(
         max_payload: larger announced payloads are refused [bytes].
     Raises:
         PaveError: ``not_bytes``, ``truncated``, ``bad_signature``,
-            ``bad_header_size``, ``payload_too_large``; nothing else.
+            ``bad_header_size``, ``payload_too_large``; nothing else
+            (``malformed`` wraps an internal error of the parser: a bug, never
+            the answer to an input).
     """
     if not isinstance(data, (bytes, bytearray, memoryview)):
         raise PaveError("not_bytes", f"expected bytes, got {type(data).__name__}")
@@ -323,7 +325,8 @@ class PaveStreamParser:
     """Incremental PaVE parser for a TCP byte stream.
 
     Feed it whatever ``recv`` returned; it returns the complete frames. Never
-    raises on stream content. Counted (``counters``): ``pave.ok``,
+    raises on stream content; between calls it holds at most
+    ``max(max_payload, MAX_HEADER_SIZE)`` bytes (one frame's payload or header). Counted (``counters``): ``pave.ok``,
     ``pave.resync_bytes`` (bytes skipped looking for ``PaVE``), ``pave.<reason>``
     for damaged headers, ``pave.dropped_before_idr``, ``pave.advertisement``.
 
