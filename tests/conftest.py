@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import itertools
 import os
+from pathlib import Path
 
 import pytest
 
@@ -10,6 +11,12 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.pop('ROS_LOCALHOST_ONLY', None)  # deprecated in Jazzy; it would only warn
 os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
 os.environ.setdefault('RCUTILS_LOGGING_BUFFERED_STREAM', '0')
+# The project's Fast DDS profile for this process's own participants and every process a test
+# starts (missions set it themselves): loopback transports and a 4 s participant lease, so that
+# a peer a test SIGKILLs leaves discovery within 4 s (config/fastdds_shm.xml).
+os.environ.setdefault('FASTRTPS_DEFAULT_PROFILES_FILE', str(
+    Path(__file__).resolve().parents[1] / 'src' / 'collab_uav_common' / 'collab_uav_common'
+    / 'config' / 'fastdds_shm.xml'))
 
 # Domain ids for tests that each need a graph of their own (valid Linux DDS ports: ids 0-101).
 _DOMAIN_BASE = int(os.environ['ROS_DOMAIN_ID'])

@@ -9,7 +9,9 @@ import textwrap
 import threading
 import time
 
-from collab_uav_common.ros.entry import TeardownDeadline
+from collab_uav_common.ros.entry import (TEARDOWN_BUDGET_S, TEARDOWN_OVERRUN_STATUS,
+                                         TeardownDeadline, describe_status)
+from collab_uav_sim.bringup import SIGINT_GRACE_S, Graph
 
 
 def test_a_teardown_past_its_limit_ends_the_process_with_the_status(capfd):
@@ -49,7 +51,7 @@ NODE_WITH_HANGING_DESTROY = textwrap.dedent('''
 ''')
 
 
-def test_a_node_whose_destruction_hangs_still_exits_0_after_sigint(domain_id):
+def test_a_node_whose_destruction_hangs_ends_as_a_teardown_overrun_after_sigint(domain_id):
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     proc = subprocess.Popen([sys.executable, '-c', NODE_WITH_HANGING_DESTROY], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -62,8 +64,9 @@ def test_a_node_whose_destruction_hangs_still_exits_0_after_sigint(domain_id):
     finally:
         proc.kill()
     err = proc.stderr.read()
-    assert code == 0, err
-    assert 'teardown did not finish within 3.0 s' in err and 'destroy_node' in err, err
+    # not 0 (the teardown was not clean), not a crash: the overrun status, said in the log
+    assert code == TEARDOWN_OVERRUN_STATUS, (describe_status(code), err)
+    assert 'teardown overrun' in err and 'within 3.0 s' in err and 'destroy_node' in err, err
     assert took < 15, took  # not the 60 s of the hang (loose: this is no timing test)
 
 
@@ -74,7 +77,8 @@ NODE_WITH_GIL_HOLDING_DESTROY = NODE_WITH_HANGING_DESTROY.replace(
     "import re; re.match(r'(a|aa)+$', 'a' * 200 + 'b')")
 
 
-def test_a_destruction_that_holds_the_gil_is_ended_by_the_c_backstop_with_status_1(domain_id):
+def test_a_destruction_that_holds_the_gil_is_ended_by_the_gil_free_backstop_as_an_overrun(
+        domain_id):
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     assert 're.match' in NODE_WITH_GIL_HOLDING_DESTROY
     proc = subprocess.Popen([sys.executable, '-c', NODE_WITH_GIL_HOLDING_DESTROY], env=env,
@@ -86,6 +90,18 @@ def test_a_destruction_that_holds_the_gil_is_ended_by_the_c_backstop_with_status
     finally:
         proc.kill()
     err = proc.stderr.read()
-    assert code == 1, err  # faulthandler's exit status: the teardown was not clean
-    assert 'Timeout' in err and 'destroy_node' in err, err
-    assert 'teardown did not finish' not in err, 'the Python timer ran: the GIL was free'
+    assert code == TEARDOWN_OVERRUN_STATUS, (describe_status(code), err)
+    assert 'Timeout' in err and 'destroy_node' in err, err  # faulthandler's stacks
+    assert 'teardown overrun' not in err, 'the Python timer ran: the GIL was free'
+
+
+def test_the_teardown_budget_fits_in_the_graph_sigint_grace():
+    import inspect
+    grace = inspect.signature(Graph.stop).parameters['grace_s'].default
+    assert grace == SIGINT_GRACE_S and TEARDOWN_BUDGET_S < grace, (TEARDOWN_BUDGET_S, grace)
+
+
+def test_exit_statuses_are_described_apart():
+    assert describe_status(0) == 'clean'
+    assert 'overrun' in describe_status(TEARDOWN_OVERRUN_STATUS)
+    assert 'SIGKILL' in describe_status(-signal.SIGKILL) and 'error' in describe_status(1)

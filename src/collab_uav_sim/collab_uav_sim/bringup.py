@@ -18,6 +18,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+#: SIGINT to SIGTERM [s]: longer than a node's own teardown budget (TEARDOWN_BUDGET_S of
+#: collab_uav_common.ros.entry, 4.6 s; tests/node/test_entry.py checks), so a teardown that
+#: overruns ends with its own status (TEARDOWN_OVERRUN_STATUS), never by our SIGTERM/SIGKILL.
+SIGINT_GRACE_S = 6.0
+
 
 @dataclass
 class ProcessSpec:
@@ -134,30 +139,18 @@ class Graph:
         except OSError:
             return '(no log)'
 
-    def stop(self, names: Sequence[str] | None = None, grace_s: float = 5.0) -> dict[str, int]:
-        """Stop processes (all by default, in reverse start order): SIGINT, SIGTERM, SIGKILL."""
+    def stop(self, names: Sequence[str] | None = None,
+             grace_s: float = SIGINT_GRACE_S) -> dict[str, int]:
+        """Stop processes (all by default) one at a time, in reverse start order: SIGINT, then
+        SIGTERM and SIGKILL to one that is still there after ``grace_s``.
+
+        One at a time so that each leaves while its peers still run and answer (its participant
+        is deleted with nobody else deleting theirs on the same two cores), and the ones started
+        first (the simulator) stop last. ``grace_s``: see SIGINT_GRACE_S.
+        """
         order = [n for n in reversed(list(self.procs)) if names is None or n in names]
-        for sig, wait_s in ((signal.SIGINT, grace_s), (signal.SIGTERM, 2.0),
-                            (signal.SIGKILL, 2.0)):
-            alive = [n for n in order if self.procs[n].poll() is None]
-            if not alive:
-                break
-            if sig == signal.SIGKILL:  # a process that would not stop: its stacks to its log
-                for n in alive:
-                    try:
-                        os.kill(self.procs[n].pid, signal.SIGUSR1)
-                    except ProcessLookupError:
-                        pass
-                time.sleep(0.3)
-            for n in alive:
-                try:
-                    os.killpg(self.procs[n].pid, sig)
-                except ProcessLookupError:
-                    pass
-            deadline = time.monotonic() + wait_s
-            while time.monotonic() < deadline and any(self.procs[n].poll() is None
-                                                      for n in alive):
-                time.sleep(0.02)
+        for n in order:
+            self._stop_one(n, grace_s)
         codes = {}
         for n in order:
             proc = self.procs.pop(n)
@@ -166,3 +159,23 @@ class Graph:
             if log is not None:
                 log.close()
         return codes
+
+    def _stop_one(self, name: str, grace_s: float) -> None:
+        proc = self.procs[name]
+        for sig, wait_s in ((signal.SIGINT, grace_s), (signal.SIGTERM, 2.0),
+                            (signal.SIGKILL, 2.0)):
+            if proc.poll() is not None:
+                return
+            if sig == signal.SIGKILL:  # a process that would not stop: its stacks to its log
+                try:
+                    os.kill(proc.pid, signal.SIGUSR1)
+                except ProcessLookupError:
+                    pass
+                time.sleep(0.3)
+            try:
+                os.killpg(proc.pid, sig)
+            except ProcessLookupError:
+                pass
+            deadline = time.monotonic() + wait_s
+            while time.monotonic() < deadline and proc.poll() is None:
+                time.sleep(0.02)

@@ -54,8 +54,31 @@ def security_error(environ: dict[str, str] | None = None) -> str | None:
 #: How often the spin loop of :func:`run_node` looks for a stop request [s].
 SPIN_POLL_S = 0.1
 #: The longest the teardown (node destroyed, rclpy shut down) may take before the process ends
-#: anyway [s]: well inside the 5 s a graph gives SIGINT before SIGTERM and SIGKILL.
+#: anyway [s].
 TEARDOWN_LIMIT_S = 3.0
+#: How much later the GIL-free backstop ends a teardown whose Python timer could not run [s].
+TEARDOWN_BACKSTOP_S = 1.0
+#: From a stop request to the process's end at the latest [s]: one spin poll, the teardown limit,
+#: the backstop and the stack dump. A graph gives SIGINT at least this long before SIGTERM
+#: (collab_uav_sim.bringup.Graph.stop), so an overrun is reported as one, never as a kill.
+TEARDOWN_BUDGET_S = SPIN_POLL_S + TEARDOWN_LIMIT_S + TEARDOWN_BACKSTOP_S + 0.5
+#: The status a parent sees when the teardown of a node that worked cleanly overran its limit in
+#: the middleware: the process ends itself by SIGALRM (-14 from subprocess, 142 in a shell). Not a
+#: crash (our work was over) and not a clean leave either; stderr says "teardown overrun".
+TEARDOWN_OVERRUN_STATUS = -signal.SIGALRM
+
+
+def describe_status(status: int) -> str:
+    """A node process's exit status in words (for logs and test messages)."""
+    if status == 0:
+        return 'clean'
+    if status == TEARDOWN_OVERRUN_STATUS:
+        return 'teardown overrun in the middleware (work ended cleanly)'
+    if status == 2:
+        return 'configuration error'
+    if status < 0:
+        return f'killed by {signal.Signals(-status).name}'
+    return f'error (status {status})'
 
 
 def run_node(factory: Callable[[], Node], args: list[str] | None = None, *,
@@ -164,35 +187,58 @@ def _run_node(factory: Callable[[], Node], args: list[str] | None) -> int:
     return 0
 
 
+def end_teardown_overrun(status: int) -> None:
+    """End a process whose teardown overran: with ``status`` if its work had failed, else by
+    SIGALRM (:data:`TEARDOWN_OVERRUN_STATUS`), which the parent tells from a clean exit and from
+    a crash."""
+    if status != 0:
+        end_process_now(status)
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    signal.setitimer(signal.ITIMER_REAL, 0.0)
+    os.kill(os.getpid(), signal.SIGALRM)  # default action (set by TeardownDeadline): terminate
+    os._exit(1)  # not reached
+
+
 class TeardownDeadline:
     """Bounds a teardown that may hang in the middleware.
 
-    Past ``limit_s`` a Python timer thread writes a warning and every thread's stack to stderr
-    and ends the process with ``status``. That thread needs the GIL, and a C++ call that blocks
+    Past ``limit_s`` a Python timer thread writes "teardown overrun" and every thread's stack to
+    stderr and ends the process with ``end(status)``: by default :func:`end_teardown_overrun`
+    (SIGALRM when the work was clean). That thread needs the GIL, and a C++ call that blocks
     without releasing it (rclpy's bindings of rcl calls do not all release it) would keep it
-    from running; so faulthandler's own C watchdog thread, which needs no GIL, backs it up
-    ``backstop_s`` later: it dumps the stacks and ends the process with status 1, faulthandler's
-    fixed status (the teardown then really was not clean).
+    from running; so, in a node process (default ``end``), two backstops that need no GIL follow
+    ``backstop_s`` later: faulthandler's C watchdog thread dumps the stacks, and a real-time
+    interval timer delivers SIGALRM with its default action, which the kernel carries out; the
+    parent sees :data:`TEARDOWN_OVERRUN_STATUS` either way.
 
     Why: a safety supervisor hung in ``Node.destroy_node`` (rcl's node fini, i.e. Fast DDS's
-    participant deletion) through SIGINT and SIGTERM until SIGKILL, in a full suite on a loaded
-    machine. Our own work is over at that point (the spin loop has stopped, nothing is pending),
-    so ending the process loses nothing; the peers see the participant go by its lease.
+    participant deletion) through SIGINT and SIGTERM until SIGKILL, on a loaded machine. Our own
+    work is over at that point (the spin loop has stopped, nothing is pending), so ending the
+    process loses nothing; the peers see the participant go by its lease (config/fastdds_shm.xml).
     """
 
     def __init__(self, limit_s: float, status: int,
-                 end: Callable[[int], None] | None = None, backstop_s: float = 1.0) -> None:
+                 end: Callable[[int], None] | None = None,
+                 backstop_s: float = TEARDOWN_BACKSTOP_S) -> None:
         self.limit_s, self.status, self.backstop_s = limit_s, status, backstop_s
-        self._end = end or end_process_now
+        self._process = end is None  # only a node process may arm SIGALRM (pytest-timeout uses it)
+        self._end = end or end_teardown_overrun
         self._timer: threading.Timer | None = None
         self.overran = False
 
     def _overrun(self) -> None:
         self.overran = True
         faulthandler.cancel_dump_traceback_later()  # this thread runs: no need of the backstop
-        print(f'[WARN] teardown did not finish within {self.limit_s} s (node destruction or '
-              f'rclpy shutdown hangs in the middleware); ending the process with status '
-              f'{self.status}. Where each thread was:', file=sys.stderr, flush=True)
+        ending = ('SIGALRM (teardown overrun)' if self.status == 0 and self._process
+                  else f'status {self.status}')
+        print(f'[WARN] teardown overrun: the teardown did not finish within {self.limit_s} s '
+              f'(node destruction or rclpy shutdown hangs in the middleware; the node\'s work '
+              f'had ended with status {self.status}); ending the process by {ending}. Where '
+              f'each thread was:', file=sys.stderr, flush=True)
         faulthandler.dump_traceback(all_threads=True)
         self._end(self.status)
 
@@ -200,10 +246,16 @@ class TeardownDeadline:
         self._timer = threading.Timer(self.limit_s, self._overrun)
         self._timer.daemon = True
         self._timer.start()
-        faulthandler.dump_traceback_later(self.limit_s + self.backstop_s, exit=True)
+        if self._process:
+            backstop = self.limit_s + self.backstop_s
+            signal.signal(signal.SIGALRM, signal.SIG_DFL)
+            faulthandler.dump_traceback_later(backstop, exit=False)
+            signal.setitimer(signal.ITIMER_REAL, backstop + 0.25)  # after the dump is written
         return self
 
     def __exit__(self, *exc: object) -> None:
-        faulthandler.cancel_dump_traceback_later()
+        if self._process:
+            signal.setitimer(signal.ITIMER_REAL, 0.0)
+            faulthandler.cancel_dump_traceback_later()
         if self._timer is not None:
             self._timer.cancel()
