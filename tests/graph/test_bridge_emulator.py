@@ -22,6 +22,7 @@ from collab_uav_sim.emulator import (EmulatedDrone, EmulatorDroneConfig, Emulato
                                      EmulatorWire)
 from collab_uav_sim.tools.bridge_rig import (bridge_env as env_for, one_uav_sim,
                                           stop_process as stop, wait_for)
+from support.graph import assert_clean_exits
 
 pytestmark = pytest.mark.graph
 
@@ -397,6 +398,6 @@ def test_mission_over_the_wire_holds_the_relative_reference(domain_id, tmp_path)
     assert np.all(np.abs(rel[:, 1] - 3.5) < 0.2), 'rear UAV left its relative reference'
     assert np.abs(rel[-10:, 1:].mean(axis=0) - [3.5, 0.0, 0.0]).max() < 0.1
     assert front[0] == pytest.approx(1.75, abs=0.05) and front[-1] > 2.2, 'the front UAV stepped'
-    assert all(code == 0 for code in codes.values()), codes
+    assert_clean_exits(codes)
     for spec in specs:
         assert 'Traceback' not in graph.tail(spec.name, 400), spec.name

@@ -14,6 +14,8 @@ import pytest
 from collab_uav_sim.bag_reader import diagnostic_statuses, pose_series, read_bag
 
 from fault_flights import D_MIN_M, faults_flight, separation_violations
+from support.bags import common_poses
+from support.graph import assert_clean_exits
 
 pytestmark = pytest.mark.graph
 
@@ -29,7 +31,7 @@ def flight():
 
 def test_every_process_ran_to_the_end_and_exited_cleanly(flight):
     _, codes = flight
-    assert codes and all(code == 0 for code in codes.values()), codes
+    assert_clean_exits(codes)
 
 
 def test_load_arrives_and_front_reaches_its_final_reference(flight):
@@ -47,11 +49,9 @@ def test_load_arrives_and_front_reaches_its_final_reference(flight):
 
 def test_uavs_never_closer_than_d_min_at_any_step(flight):
     bag, _ = flight
-    tf, front, _ = pose_series(bag, '/sim/front/pose', stamp='header')
-    tr, rear, _ = pose_series(bag, '/sim/rear/pose', stamp='header')
-    common, i_f, i_r = np.intersect1d(np.round(tf, 6), np.round(tr, 6), return_indices=True)
+    common, front, rear = common_poses(bag, '/sim/front/pose', '/sim/rear/pose')
     assert len(common) >= 270, 'one pose per lockstep period'
-    bad = separation_violations(front[i_f], rear[i_r])
+    bad = separation_violations(front, rear)
     assert bad.size == 0, f'separation out of bounds at t = {common[bad][:5]}'
 
 

@@ -17,7 +17,9 @@ from collab_uav_sim.bag_reader import read_bag
 from collab_uav_sim.scenario import load_scenario
 from collab_uav_sim.tools.safety_specs import safety_specs
 from fault_flights import D_MIN_M, fly, mission_specs
-from test_reliability_sim import Watcher, common_poses
+from support.graph import assert_clean_exits
+from support.bags import common_poses
+from support.watcher import SteadyWatcher
 
 pytestmark = pytest.mark.graph
 
@@ -27,32 +29,45 @@ T_LOST_S = 5.0          # estimator_land_after_s (config/safety_supervisor.yaml)
 SPACING_S = 2.0         # escalation_spacing_s
 
 
+def _degraded_stamps(msg) -> list[float]:
+    """Header stamps [s, sim] of the relative estimator's DEGRADED reports in one array."""
+    stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+    return [stamp for s in msg.status if s.name.startswith('/rear/relative_estimator')
+            and {kv.key: kv.value for kv in s.values}.get('degraded') == 'True']
+
+
+def _watcher(domain: int) -> SteadyWatcher:
+    from diagnostic_msgs.msg import DiagnosticArray
+    from std_msgs.msg import Empty, String
+    from collab_uav_common.ros import qos
+    w = SteadyWatcher(domain, 'reliability_watcher')
+    w.subscribe('action', String, '/safety/action', qos.LATCHED, convert=lambda m: m.data)
+    w.subscribe('degraded', DiagnosticArray, '/diagnostics', qos.STATE,
+                convert=_degraded_stamps, many=True)
+    for v in ('front', 'rear'):
+        w.subscribe(f'land_{v}', Empty, f'/{v}/land', qos.COMMAND, convert=lambda _m: True)
+    return w
+
+
 @pytest.fixture(scope='module')
 def target_lost(tmp_path_factory):
-    import rclpy
-    from rclpy.context import Context
     from conftest import next_domain_id
     out = tmp_path_factory.mktemp('target_lost')
     domain = next_domain_id()
-    context = Context()
-    rclpy.init(context=context, domain_id=domain)
-    watcher = Watcher(context)
+    watcher = _watcher(domain)
     scenario = load_scenario(SCENARIO)
     specs = mission_specs(SCENARIO, out, scenario.duration_s, supervisor=False)
     specs += safety_specs(scenario, estimator=True)
     try:
         def landed_a_while_ago() -> bool:  # the flight ends 4 s (wall) after the land
-            land = next((t for t, a in watcher.actions if a == 'land_both'), None)
-            return land is not None and time.monotonic() - land > 4.0
-        bag_dir, codes = fly(specs, out, domain, timeout_s=150.0,
-                             during=lambda graph, _t: (watcher.spin(0.05), graph.check()),
-                             until=landed_a_while_ago)
-        watcher.spin(0.2)
+            land = watcher.first('action', lambda s: s.value == 'land_both')
+            return land is not None and time.monotonic() - land.receipt > 4.0
+        bag_dir, codes = fly(specs, out, domain, timeout_s=150.0, until=landed_a_while_ago)
+        seen = {k: watcher.samples(k) for k in ('action', 'degraded', 'land_front', 'land_rear')}
     finally:
         watcher.close()
-        rclpy.try_shutdown(context=context)
     logs = {p.stem: p.read_text(errors='replace') for p in (out / 'logs').glob('*.log')}
-    return {'bag': read_bag(bag_dir), 'codes': codes, 'watcher': watcher, 'logs': logs}
+    return {'bag': read_bag(bag_dir), 'codes': codes, 'seen': seen, 'logs': logs}
 
 
 def _first(actions, name, after=-1e18):
@@ -60,30 +75,32 @@ def _first(actions, name, after=-1e18):
 
 
 def test_case11_flight_runs_to_the_end_with_every_process_clean(target_lost):
-    assert all(c == 0 for c in target_lost['codes'].values()), target_lost['codes']
+    assert_clean_exits(target_lost['codes'])
     assert 'safety action none -> hold' in target_lost['logs']['safety_supervisor']
 
 
 def test_case11_hold_within_0_2s_then_a_coordinated_land_after_t_lost(target_lost):
-    w = target_lost['watcher']
+    w = target_lost['seen']
     # The first DEGRADED report stamped (sim time) after the camera went blind; the estimator is
     # DEGRADED before its first fix too, and lockstep camera runs can flag it briefly when fixes
     # come late (a hold that clears after recovery_s). Times are the publishers' DDS source
     # timestamps (one system clock here), free of this subscriber's receipt delays.
-    onset = min(src for stamp, src in w.degraded_sources if stamp >= LOSS_AT_S - 1e-9)
+    onset = min(s.source for s in w['degraded'] if s.value >= LOSS_AT_S - 1e-9)
     # The hold in force 0.2 s after the onset: a new one, or one the loss found already there
     # (a brief flag just before it; the supervisor then keeps that onset, by design).
-    transitions = [(t, a) for t, a in w.action_sources if t <= onset + 0.2]
+    actions = [(s.source, s.value) for s in w['action']]
+    transitions = [(t, a) for t, a in actions if t <= onset + 0.2]
     assert transitions and transitions[-1][1] == 'hold', (transitions[-3:], onset)   # (a)
     hold = transitions[-1][0]
-    land = next((t for t, a in w.action_sources if a == 'land_both' and t > hold), None)
-    assert land is not None, (w.action_sources, onset)
+    land = next((t for t, a in actions if a == 'land_both' and t > hold), None)
+    assert land is not None, (actions, onset)
+    lands = {v: [s.source for s in w[f'land_{v}']] for v in ('front', 'rear')}
+    assert lands['front'] and lands['rear'], lands
     print(f'case 11: hold {hold - onset:+.3f} s from DEGRADED, land {land - hold:.3f} s after '
-          f'the hold, lands {abs(w.lands["front"][0] - w.lands["rear"][0]) * 1e3:.1f} ms apart')
+          f'the hold, lands {abs(lands["front"][0] - lands["rear"][0]) * 1e3:.1f} ms apart')
     assert abs((land - hold) - T_LOST_S) <= 0.1, land - hold      # (b) land after T_lost, ±0.1 s
     assert land - hold >= SPACING_S - 1e-3                          # (c) steps >= 2 s apart
-    assert w.lands['front'] and w.lands['rear']
-    assert abs(w.lands['front'][0] - w.lands['rear'][0]) <= 0.5     # (b) within 0.5 s
+    assert abs(lands['front'][0] - lands['rear'][0]) <= 0.5         # (b) within 0.5 s
 
 
 def test_case11_the_front_is_told_and_stops_following_the_operator(target_lost):

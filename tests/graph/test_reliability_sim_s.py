@@ -33,6 +33,9 @@ from collab_uav_sim.scenario import load_scenario
 from collab_uav_sim.tools.safety_specs import GEOFENCE_MAX_M, GEOFENCE_MIN_M
 
 from fault_flights import D_MIN_M, fly, mission_specs, separation_violations
+from support.bags import common_poses
+from support.graph import assert_clean_exits
+from support.watcher import SteadyWatcher
 
 pytestmark = pytest.mark.graph
 
@@ -80,107 +83,71 @@ def _commands(bag, vehicle: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _common_truth(bag):
-    tf, pf, _ = pose_series(bag, '/sim/front/pose', stamp='header')
-    tr, pr, _ = pose_series(bag, '/sim/rear/pose', stamp='header')
-    t, i_f, i_r = np.intersect1d(np.round(tf, 6), np.round(tr, 6), return_indices=True)
-    return t, pf[i_f], pr[i_r]
+    return common_poses(bag, '/sim/front/pose', '/sim/rear/pose')
 
 
 WATCHER_NODE = 'reliability_s_watcher'
 
 
-class SteadyWatcher:
-    """A test subscriber spinning in its own thread, for wall-clock criteria.
-
-    Each message is kept with its DDS ``source_timestamp`` [s, system clock]: when its
-    publisher (the simulator, the supervisor) wrote it, taken by the middleware, so neither the
-    test's own threads nor the GIL delay it (a receipt time in this process lagged the
-    supervisor by up to 0.16 s with two flights running). Latencies are differences of source
-    timestamps: "the supervisor published the hold 0.05 s after the simulator published the
-    first pose outside". ``time.monotonic()`` at receipt is kept too, for ending a flight."""
+class FlightWatcher(SteadyWatcher):
+    """The suite's SteadyWatcher (tests/support/watcher.py) on what cases 19-22 read: motion
+    capture, the safety actions and status, the land commands and the flight states, each with
+    its publisher's DDS source timestamp (a receipt time in this process lagged the supervisor
+    by up to 0.16 s with two flights running). The series are tuples (receipt, source, ...)."""
 
     def __init__(self, domain_id: int):
-        import rclpy
-        from rclpy.context import Context
         from diagnostic_msgs.msg import DiagnosticArray
         from geometry_msgs.msg import PoseStamped
         from std_msgs.msg import Empty, String
         from rclpy.qos import QoSProfile, ReliabilityPolicy
         from collab_uav_common.ros import qos
+        super().__init__(domain_id, WATCHER_NODE)
         # reliable and deep: a lockstep run at 4.8x real time keeps a 0.7 s excursion of sim
         # time outside the fence for 0.1 s of wall time; a starved test thread must not lose it
         deep = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-        self._rclpy = rclpy
-        self.context = Context()
-        rclpy.init(context=self.context, domain_id=domain_id)
-        self.node = rclpy.create_node(WATCHER_NODE, context=self.context)
-        self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.lock = threading.Lock()
-        # (receipt [s, monotonic], source [s, system clock], header stamp [s, sim], position)
-        self.poses: dict[str, list[tuple[float, float, float, np.ndarray]]] = {
-            'front': [], 'rear': []}
-        # (receipt, source, value)
-        self.actions: list[tuple[float, float, str]] = []
-        self.status: list[tuple[float, float, str]] = []
-        self.lands: dict[str, list[tuple[float, float]]] = {'front': [], 'rear': []}
-        self.flight_states: dict[str, list[tuple[float, float, str]]] = {'front': [],
-                                                                          'rear': []}
         for v in ('front', 'rear'):
-            self.node.create_subscription(PoseStamped, f'/mocap/{v}/pose',
-                                          lambda m, i, v=v: self._on_pose(v, m, i), deep)
-            self.node.create_subscription(Empty, f'/{v}/land', lambda _m, i, v=v: self._add(
-                self.lands[v], (time.monotonic(), _source(i))), deep)
-            self.node.create_subscription(
-                String, f'/{v}/flight_state', lambda m, i, v=v: self._add(
-                    self.flight_states[v], (time.monotonic(), _source(i), m.data)), qos.LATCHED)
-        self.node.create_subscription(String, '/safety/action', lambda m, i: self._add(
-            self.actions, (time.monotonic(), _source(i), m.data)), qos.LATCHED)
-        self.node.create_subscription(DiagnosticArray, '/safety/status', lambda m, i: [
-            self._add(self.status, (time.monotonic(), _source(i), s.message))
-            for s in m.status], deep)
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._running = True
-        self._thread.start()
+            self.subscribe(f'pose_{v}', PoseStamped, f'/mocap/{v}/pose', deep, convert=lambda m: (
+                _stamp(m), np.array([m.pose.position.x, m.pose.position.y, m.pose.position.z])))
+            self.subscribe(f'land_{v}', Empty, f'/{v}/land', deep, convert=lambda _m: True)
+            self.subscribe(f'flight_state_{v}', String, f'/{v}/flight_state', qos.LATCHED,
+                           convert=lambda m: m.data)
+        self.subscribe('action', String, '/safety/action', qos.LATCHED, convert=lambda m: m.data)
+        self.subscribe('status', DiagnosticArray, '/safety/status', deep,
+                       convert=lambda m: [s.message for s in m.status], many=True)
 
-    def _add(self, series: list, item) -> None:
-        with self.lock:
-            series.append(item)
+    @property
+    def poses(self) -> dict[str, list[tuple[float, float, float, np.ndarray]]]:
+        """(receipt, source, header stamp [s, sim], position) per vehicle."""
+        return {v: [(s.receipt, s.source, *s.value) for s in self.samples(f'pose_{v}')]
+                for v in ('front', 'rear')}
 
-    def _on_pose(self, vehicle: str, m, info) -> None:
-        p = m.pose.position
-        self._add(self.poses[vehicle], (time.monotonic(), _source(info), _stamp(m),
-                                        np.array([p.x, p.y, p.z])))
+    @property
+    def actions(self):
+        return self.samples('action')
 
-    def _spin(self) -> None:
-        while self._running and self.context.ok():
-            try:
-                self.executor.spin_once(timeout_sec=0.01)
-            except Exception:  # shutdown while spinning
-                if self._running:
-                    raise
+    @property
+    def status(self):
+        return self.samples('status')
+
+    @property
+    def lands(self) -> dict[str, list[tuple[float, float]]]:
+        return {v: [(s.receipt, s.source) for s in self.samples(f'land_{v}')]
+                for v in ('front', 'rear')}
+
+    @property
+    def flight_states(self):
+        return {v: self.samples(f'flight_state_{v}') for v in ('front', 'rear')}
 
     def outside(self, vehicle: str) -> list[tuple[float, float, float, np.ndarray]]:
         """The poses of ``vehicle`` outside the geofence (as in :attr:`poses`)."""
         lo, hi = np.array(GEOFENCE_MIN_M), np.array(GEOFENCE_MAX_M)
-        with self.lock:
-            return [s for s in self.poses[vehicle] if np.any((s[3] < lo) | (s[3] > hi))]
+        return [s for s in self.poses[vehicle] if np.any((s[3] < lo) | (s[3] > hi))]
 
-    def first(self, series: list, predicate=lambda item: True):
-        with self.lock:
-            return next((item for item in series if predicate(item)), None)
-
-    def close(self) -> None:
-        self._running = False
-        self._thread.join(timeout=2.0)
-        self.executor.shutdown()
-        self.node.destroy_node()
-        self._rclpy.try_shutdown(context=self.context)
-
-
-def _source(info) -> float:
-    """A message's DDS source timestamp [s, system clock] (rclpy message info)."""
-    return info['source_timestamp'] * 1e-9
+    def first(self, series, predicate=lambda item: True):
+        """The first item of ``series`` (a list from the properties above, or a key)."""
+        if isinstance(series, str):
+            return super().first(series, predicate)
+        return next((item for item in series if predicate(item)), None)
 
 
 # The supervisor runs with collab_uav_sim.tools.safety_specs' simulation settings, which absorb
@@ -200,7 +167,7 @@ def _watched_flight(scenario: str, out: Path, duration_s: float, until,
     """Fly ``scenario`` with the supervisor (its parameters changed by ``overrides``) and a
     SteadyWatcher; stop once ``until(watcher)``."""
     domain = _domain()
-    watcher = SteadyWatcher(domain)
+    watcher = FlightWatcher(domain)
     try:
         specs = mission_specs(scenario, out, duration_s, supervisor_overrides=overrides)
         # the flight starts once the watcher hears motion capture: a fresh-clone run's watcher
@@ -266,7 +233,7 @@ def _bad_mocap_stamps(bag, vehicle: str) -> np.ndarray:
 
 def test_case8_nan_and_inf_reach_both_uavs_motion_capture_inside_the_windows_only(nan_flights):
     bag = nan_flights['fault']
-    assert all(c == 0 for c in nan_flights['codes'].values()), nan_flights['codes']
+    assert_clean_exits(nan_flights['codes'])
     (start, _), (burst_start, burst_end) = nan_flights['windows']
     values = set()
     for vehicle in ('front', 'rear'):
@@ -391,7 +358,7 @@ DROP_S = 2.0             # the battery_drop of config/scenarios/reliability_batt
 WATCH_AFTER_DROP_S = 5.0  # wall: the enabled flight lands 2 s (escalation spacing) after it
 
 
-def _drop_seen(w: SteadyWatcher) -> float | None:
+def _drop_seen(w: FlightWatcher) -> float | None:
     """Receipt [s, monotonic] of the first pose of sim time >= DROP_S."""
     p = w.first(w.poses['rear'], lambda p: p[2] >= DROP_S)
     return None if p is None else p[0]
@@ -403,14 +370,14 @@ def battery_flights(tmp_path_factory):
     the drop) and enabled (until both drones are landed), side by side."""
     duration = load_scenario(BATTERY_SCENARIO).duration_s
 
-    def landed(w: SteadyWatcher) -> bool:
+    def landed(w: FlightWatcher) -> bool:
         done = [w.first(w.flight_states[v], lambda s: s[2] == 'landed') for v in ('front', 'rear')]
         if all(done):
             return time.monotonic() - max(d[0] for d in done) > 0.5
         seen = _drop_seen(w)  # (a failure: the test says what is missing)
         return seen is not None and time.monotonic() - seen > 20.0
 
-    def watched_after_drop(w: SteadyWatcher) -> bool:
+    def watched_after_drop(w: FlightWatcher) -> bool:
         seen = _drop_seen(w)
         return seen is not None and time.monotonic() - seen > WATCH_AFTER_DROP_S
 
@@ -434,7 +401,7 @@ def _statuses(bag) -> list[tuple[float, str]]:
 def test_case21_battery_failsafe_disabled_gives_no_action(battery_flights):
     r = battery_flights['disabled']
     bag = r['bag']
-    assert all(c == 0 for c in r['codes'].values()), r['codes']
+    assert_clean_exits(r['codes'])
     assert np.all(_battery_after_drop(bag) == pytest.approx(0.15)), 'the drop reached the bus'
     assert len(_battery_after_drop(bag)) >= 3
     seen = _drop_seen(r['watcher'])
@@ -454,7 +421,7 @@ def test_case21_battery_below_warn_lands_both_together_and_the_landing_completes
         battery_flights):
     r = battery_flights['enabled']
     bag, w = r['bag'], r['watcher']
-    assert all(c == 0 for c in r['codes'].values()), r['codes']
+    assert_clean_exits(r['codes'])
     statuses = _statuses(bag)
     assert any(msg.startswith('land_both') and 'battery: rear 15 % below 20 %' in msg
                for _, msg in statuses), statuses[-3:]
@@ -510,7 +477,7 @@ def geofence_flights(tmp_path_factory):
         """A pose of sim time >= ``sim_s`` came (for ending a failed flight early)."""
         return w.first(w.poses[vehicle], lambda p: p[2] >= sim_s) is not None
 
-    def landed_1s_ago(w: SteadyWatcher) -> bool:
+    def landed_1s_ago(w: FlightWatcher) -> bool:
         land = w.first(w.actions, lambda a: a[2] == 'land_both')
         if land is not None:
             return time.monotonic() - land[0] > 1.0
@@ -518,7 +485,7 @@ def geofence_flights(tmp_path_factory):
         return (bool(out) and time.monotonic() - out[0][0] > 8.0) or (
             not out and past(w, 'front', 15.0))
 
-    def outside_4s_ago(w: SteadyWatcher) -> bool:
+    def outside_4s_ago(w: FlightWatcher) -> bool:
         out = w.outside('rear')
         return (bool(out) and time.monotonic() - out[0][0] > 4.0) or (
             not out and past(w, 'rear', 10.0))
@@ -541,7 +508,7 @@ def _geofence_hold_after(w: SteadyWatcher, t0: float) -> float | None:
 def test_case22_geofence_breach_holds_within_0_2s_and_lands_after_3s_outside(geofence_flights):
     r = geofence_flights['out']
     w, bag = r['watcher'], r['bag']
-    assert all(c == 0 for c in r['codes'].values()), r['codes']
+    assert_clean_exits(r['codes'])
     outside = w.outside('front')
     assert outside, 'the front UAV left the room box'
     t0 = outside[0][1]
@@ -570,7 +537,7 @@ def test_case22_geofence_breach_holds_within_0_2s_and_lands_after_3s_outside(geo
 def test_case22_geofence_breach_undone_within_3s_holds_and_does_not_land(geofence_flights):
     r = geofence_flights['back']
     w, bag = r['watcher'], r['bag']
-    assert all(c == 0 for c in r['codes'].values()), r['codes']
+    assert_clean_exits(r['codes'])
     outside = w.outside('rear')
     assert outside, 'the rear UAV rose above the room box'
     t0, t_last = outside[0][1], outside[-1][1]

@@ -24,14 +24,8 @@ from collab_uav_control.controller_base_node import REJECTION_REPORT_S
 from collab_uav_control.controllers import (FrontAutopilot, RearController, RelativeState,
                                             VehicleState)
 from collab_uav_control.gains import vehicle_gains
-
-
-class FakeSteadyClock:
-    def __init__(self):
-        self.t = 1000.0
-
-    def __call__(self) -> float:
-        return self.t
+from support.clocks import FakeSteadyClock
+from support.ros import spin_until
 
 
 class Harness:
@@ -64,15 +58,6 @@ def pose_msg(t, position, rpy=(0.0, 0.0, 0.0), frame='map'):
     o = msg.pose.orientation
     o.x, o.y, o.z, o.w = (float(v) for v in q)
     return msg
-
-
-def spin_until(executor, predicate, timeout_s=5.0):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        executor.spin_once(timeout_sec=0.02)
-        if predicate():
-            return True
-    return False
 
 
 def command_of(msg: TwistStamped) -> np.ndarray:

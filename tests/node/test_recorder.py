@@ -21,18 +21,10 @@ from std_msgs.msg import Float64, String
 
 from collab_uav_sim.bag_reader import read_bag
 from collab_uav_sim.tools.recorder import BagRecorder, RecorderError, _Definitions
+from support.ros import spin_until
 
 N = 10
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-
-
-def spin_until(executor, condition, timeout_s=5.0):
-    end = time.monotonic() + timeout_s
-    while not condition():
-        if time.monotonic() > end:
-            return False
-        executor.spin_once(timeout_sec=0.02)
-    return True
 
 
 def pose(i):

@@ -20,20 +20,11 @@ from std_msgs.msg import Float64
 
 from collab_uav_common.ros.conversions import seconds_to_stamp, stamp_to_seconds
 from collab_uav_estimation import estimation_messages as em
+from support.ros import spin_until
 
 TS = 0.065
 FLOW_DT = 1.0 / 60.0
 FRAME_DT = 1.0 / 30.0
-
-
-def spin_until(executor, predicate, timeout_s=5.0):
-    import time
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        executor.spin_once(timeout_sec=0.01)
-        if predicate():
-            return True
-    return False
 
 
 def image_msg(t, image):

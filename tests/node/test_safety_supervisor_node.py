@@ -18,16 +18,10 @@ from std_msgs.msg import Empty, String
 
 from collab_uav_common.ros import conversions, qos
 from collab_uav_common.ros.conversions import seconds_to_stamp
+from support.clocks import FakeSteadyClock
+from support.ros import spin_until
 
 REQUIRED = ['/front/front_autopilot', '/rear/rear_controller']
-
-
-class FakeSteadyClock:
-    def __init__(self):
-        self.t = 1000.0
-
-    def __call__(self) -> float:
-        return self.t
 
 
 class Harness:
@@ -93,15 +87,6 @@ class Harness:
         self.pose('front', stamp_s, (1.75, 0.0, 1.0))
         self.pose('rear', stamp_s, (-1.75, 0.0, 1.0))
         self.heartbeats()
-
-
-def spin_until(executor, predicate, timeout_s=5.0):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        executor.spin_once(timeout_sec=0.01)
-        if predicate():
-            return True
-    return False
 
 
 def make(ros_context, *overrides):

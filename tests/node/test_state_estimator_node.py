@@ -19,18 +19,9 @@ from sensor_msgs.msg import Imu, Range
 
 from collab_uav_common.geometry import quaternion_from_rpy
 from collab_uav_common.ros.conversions import seconds_to_stamp, stamp_to_seconds
+from support.ros import spin_until
 
 TS = 0.065
-
-
-def spin_until(executor, predicate, timeout_s=5.0):
-    import time
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        executor.spin_once(timeout_sec=0.01)
-        if predicate():
-            return True
-    return False
 
 
 def imu_msg(t, rpy=(0.0, 0.0, 0.0)):

@@ -14,11 +14,11 @@ def spin_until(executor, predicate: Callable[[], bool], timeout_s: float = 5.0,
     """
     deadline = time.monotonic() + timeout_s
     while True:
+        executor.spin_once(timeout_sec=step_s)  # first: what was just published is taken in
         if predicate():
             return True
         if time.monotonic() >= deadline:
             return False
-        executor.spin_once(timeout_sec=step_s)
 
 
 def spin_for_events(executor, count: Callable[[], int], at_least: int,
