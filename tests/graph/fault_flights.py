@@ -76,7 +76,7 @@ def fly(specs: list[ProcessSpec], out: Path, domain_id: int, timeout_s: float = 
             assert time.monotonic() - start < timeout_s, (
                 'the mission did not finish:\n' + graph.tail('simulator'))
             time.sleep(0.1)
-        time.sleep(0.3)  # the last messages reach the recorder
+        # the recorder stops last, after the others have left one at a time (Graph.stop)
         codes.update(graph.stop([s.name for s in specs if s.name != 'recorder']))
         codes.update(graph.stop(['recorder'], grace_s=10.0))
     finally:

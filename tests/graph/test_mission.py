@@ -87,6 +87,9 @@ def test_mission_bag_has_every_topic_of_the_run_from_the_start(step_x_runs):
 
 def test_two_lockstep_runs_with_one_seed_fly_identical_trajectories(step_x_runs):
     (a, _), (b, _) = step_x_runs
+    for out in (a, b):  # first: no lockstep command timeout fired (a lost command stream)
+        log = (out / 'logs' / 'simulator.log').read_text(errors='replace')
+        assert 'no cmd_vel' not in log, f'a command timeout fired in {out}'
     bag_a, bag_b = read_bag(a / 'bag'), read_bag(b / 'bag')
     for topic in ('/sim/front/pose', '/sim/rear/pose', '/sim/load/pose'):
         ta, xa, qa = pose_series(bag_a, topic, stamp='header')

@@ -125,6 +125,11 @@ def test_report_writes_png_plots(two_runs):
 
 
 def test_two_lockstep_runs_with_one_seed_give_byte_identical_metrics(two_runs):
+    # First: neither run lost a command stream (a lockstep command timeout would fly the last
+    # command on, and the runs would agree only by chance or differ for a reason not tested here).
+    for out in two_runs:
+        log = (out / 'logs' / 'simulator.log').read_text(errors='replace')
+        assert 'no cmd_vel' not in log, f'a command timeout fired in {out}'
     a, b = ((out / 'metrics.json').read_bytes() for out in two_runs)
     assert a == b
 

@@ -2,61 +2,33 @@
 
 Simulator with the rear camera, front autopilot on its odometry, rear controller on the camera
 relative state, the three estimator processes of ``estimation_specs`` and the bag recorder: the
-processes of ``collab-uav mission`` (``mission.graph_specs``, plus ``estimation_specs`` if the
-runner does not include them yet).
+processes of ``collab-uav mission`` (``fault_flights.mission_specs``: ``mission.graph_specs`` plus
+``estimation_specs``), flown by the suite's one graph launcher (``fault_flights.fly``).
 """
 from __future__ import annotations
-
-import argparse
-import os
-import time
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from collab_uav_sim.bag_reader import diagnostic_statuses, pose_series, read_bag
-from collab_uav_sim.bringup import Graph
 from collab_uav_sim.scenario import load_scenario
 from collab_uav_sim.tools.estimation_specs import estimation_specs
-from collab_uav_sim.tools.mission import graph_specs
+from fault_flights import fly, mission_specs
+from support.graph import assert_clean_exits
 
 pytestmark = pytest.mark.graph
 
 DURATION_S = 12.0  # the step is at 5 s; the full scenario is 30 s
 
 
-def fly(scenario_name: str, out: Path, domain_id: int, duration_s: float) -> Path:
-    """Run the scenario for ``duration_s`` sim seconds; return the bag folder."""
-    from collab_uav_common.config import config_dir
-    scenario = load_scenario(scenario_name)
-    args = argparse.Namespace(realtime=False, record_images=False)
-    specs = graph_specs(scenario, out, args, duration_s, scenario.seed)
-    names = {s.name for s in specs}
-    # the mission runner starts the estimators itself once it calls estimation_specs
-    specs += [s for s in estimation_specs(scenario) if s.name not in names]
-    assert len({s.name for s in specs}) == len(specs)
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-               FASTRTPS_DEFAULT_PROFILES_FILE=str(config_dir() / 'fastdds_shm.xml'))
-    log = out / 'logs' / 'simulator.log'
-    deadline = time.monotonic() + 150.0
-    with Graph(specs, out / 'logs', base_env=env) as graph:
-        while 'scenario complete' not in (log.read_text() if log.is_file() else ''):
-            graph.check()
-            assert time.monotonic() < deadline, 'the mission did not finish:\n' + graph.tail(
-                'simulator')
-            time.sleep(0.2)
-        time.sleep(0.3)  # the last messages reach the recorder
-        graph.stop([s.name for s in specs if s.name != 'recorder'])
-        graph.stop(['recorder'], grace_s=10.0)
-    return out / 'bag'
-
-
 @pytest.fixture(scope='module')
 def vision_x_bag(tmp_path_factory):
     from conftest import next_domain_id
-    return read_bag(fly('vision_x', tmp_path_factory.mktemp('vision'), next_domain_id(),
-                        DURATION_S))
+    out = tmp_path_factory.mktemp('vision')
+    bag, codes = fly(mission_specs('vision_x', out, DURATION_S, supervisor=False), out,
+                     next_domain_id(), timeout_s=150.0)
+    assert_clean_exits(codes)
+    return read_bag(bag)
 
 
 def test_estimation_specs_start_the_estimators_only_when_the_scenario_needs_them():
