@@ -357,6 +357,10 @@ def rear_killed(tmp_path_factory):
         result['alive'] = {n: p.poll() is None for n, p in graph.procs.items()}
         result['actions'] = [(round(s.source - killed, 3), s.value)
                              for s in watcher.samples('action')]
+        # what the supervisor did before the fault (nothing, in a valid run) and why
+        result['before_kill'] = [(t, a) for t, a in result['actions'] if t < 0 and a != 'none']
+        result['status_before_kill'] = sorted({s.value for s in watcher.samples('status')
+                                               if s.source < killed and s.value != 'ok'})
         # the supervisor's own publication times (source timestamps), after the kill
         land = after('action', lambda a: a == 'land_both')
         hold = after('action', lambda a: a == 'hold')
@@ -380,6 +384,9 @@ def rear_killed(tmp_path_factory):
 
 def test_case17_kill_9_of_the_rear_controller_leaves_the_others_alive_and_clean(rear_killed):
     r = rear_killed
+    # the fault struck a healthy formation (else the case was not tested: say why)
+    assert not r['before_kill'], ('the supervisor acted before the kill', r['before_kill'],
+                                  r['status_before_kill'][:5])
     assert r['alive']['rear_controller'] is False
     others_alive = [alive for name, alive in r['alive'].items() if name != 'rear_controller']
     assert others_alive and all(others_alive), r['alive']

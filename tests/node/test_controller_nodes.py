@@ -157,6 +157,12 @@ def test_front_without_reference_sends_no_lqr_command(front):
     spin_until(ex, lambda: False, timeout_s=0.3)
     assert all(np.all(command_of(m) == 0.0) for m in h.commands)
     assert 'no reference yet' in node.hover_reasons()
+    # not vacuous: with a reference, the same harness receives the LQR's (non-zero) command
+    h.pub('/front/reference', PoseStamped).publish(pose_msg(1.0, (1.0, 0.0, 1.0)))
+    assert spin_until(ex, lambda: node.references.has_any())
+    h.set_time(1.065)
+    h.pub('/mocap/front/pose', PoseStamped).publish(pose_msg(1.065, (0.0, 0.0, 1.0)))
+    assert spin_until(ex, lambda: any(np.any(command_of(m) != 0.0) for m in h.commands))
 
 
 @pytest.fixture
@@ -207,6 +213,9 @@ def test_rear_mocap_waits_for_both_poses_of_one_instant(rear_factory):
     h.pub('/mocap/rear/pose', PoseStamped).publish(pose_msg(1.935, (0.0, 0.0, 1.0)))
     spin_until(ex, lambda: False, timeout_s=0.3)
     assert all(np.all(command_of(m) == 0.0) for m in h.commands)
+    # not vacuous: the rear pose of the same instant completes the pair, and a command comes
+    h.pub('/mocap/rear/pose', PoseStamped).publish(pose_msg(2.0, (0.0, 0.0, 1.0)))
+    assert spin_until(ex, lambda: any(np.any(command_of(m) != 0.0) for m in h.commands))
 
 
 def test_rear_camera_mode_uses_the_observer_outputs(rear_factory):

@@ -5,8 +5,6 @@ bridge: these tests look at the node's start condition and its reference re-send
 """
 from __future__ import annotations
 
-import time
-
 import pytest
 from geometry_msgs.msg import TwistStamped
 from rclpy.executors import SingleThreadedExecutor
@@ -15,13 +13,11 @@ from rclpy.parameter import Parameter
 
 from collab_uav_common.ros import qos
 from collab_uav_sim.emulator_node import EmulatorNode
+from support.ros import spin_until
 
 
 def spin_for(executor, seconds, condition=lambda: False):
-    end = time.monotonic() + seconds
-    while time.monotonic() < end and not condition():
-        executor.spin_once(timeout_sec=0.02)
-    return condition()
+    return spin_until(executor, condition, seconds, step_s=0.02)
 
 
 @pytest.fixture

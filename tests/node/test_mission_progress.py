@@ -4,15 +4,12 @@ from __future__ import annotations
 import time
 
 from collab_uav_sim.tools.mission import Progress
+from support.ros import Spinner
+from support.ros import spin_until as _spin_until
 
 
 def spin_until(progress, predicate, timeout_s):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        progress.spin(0.05)
-        if predicate():
-            return True
-    return False
+    return _spin_until(Spinner(progress.spin), predicate, timeout_s, step_s=0.05)
 
 
 def test_a_run_that_ended_before_clock_was_heard_is_over_by_the_latched_status(

@@ -26,3 +26,14 @@ def spin_for_events(executor, count: Callable[[], int], at_least: int,
     """Spin until ``count()`` reaches ``at_least``; returns the final count (for the message)."""
     spin_until(executor, lambda: count() >= at_least, timeout_s)
     return count()
+
+
+class Spinner:
+    """Gives ``spin_until`` anything that spins with ``spin(timeout_s)`` (e.g. the mission's
+    Progress follower)."""
+
+    def __init__(self, spin: Callable[[float], object]):
+        self._spin = spin
+
+    def spin_once(self, timeout_sec: float) -> None:
+        self._spin(timeout_sec)
