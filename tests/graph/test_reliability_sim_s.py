@@ -523,8 +523,7 @@ def test_case22_geofence_breach_holds_within_0_2s_and_lands_after_3s_outside(geo
     assert GEOFENCE_LAND_AFTER_S - 0.02 <= land_after <= GEOFENCE_LAND_AFTER_S + DECISION_MARGIN_S
     # not back inside within the 3 s: the hold froze the front reference outside the fence,
     # so the operator's reference back inside (x = 4.5 m at 4.0 s) would not be followed
-    with w.lock:
-        during = [p for _, t, _, p in w.poses['front'] if t0 <= t <= land[1]]
+    during = [p for _, t, _, p in w.poses['front'] if t0 <= t <= land[1]]
     assert len(during) > 20 and all(p[0] > GEOFENCE_MAX_M[0] for p in during)
     assert w.lands['front'] and w.lands['rear']
     statuses = _statuses(bag)

@@ -44,7 +44,7 @@ class SteadyWatcher:
         self.node = rclpy.create_node(name, context=self.context)
         self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
-        self.lock = threading.Lock()
+        self.lock = threading.RLock()  # re-entrant: a test may hold it while reading
         self._series: dict[str, list[Sample]] = {}
         self._subscriptions: dict[str, Any] = {}
         self._running = True
