@@ -46,6 +46,8 @@ def _watcher(domain: int) -> SteadyWatcher:
                 convert=_degraded_stamps, many=True)
     for v in ('front', 'rear'):
         w.subscribe(f'land_{v}', Empty, f'/{v}/land', qos.COMMAND, convert=lambda _m: True)
+        w.subscribe(f'flight_state_{v}', String, f'/{v}/flight_state', qos.LATCHED,
+                    convert=lambda m: m.data)
     return w
 
 
@@ -59,10 +61,11 @@ def target_lost(tmp_path_factory):
     specs = mission_specs(SCENARIO, out, scenario.duration_s, supervisor=False)
     specs += safety_specs(scenario, estimator=True)
     try:
-        def landed_a_while_ago() -> bool:  # the flight ends 4 s (wall) after the land
-            land = watcher.first('action', lambda s: s.value == 'land_both')
-            return land is not None and time.monotonic() - land.receipt > 4.0
-        bag_dir, codes = fly(specs, out, domain, timeout_s=150.0, until=landed_a_while_ago)
+        def both_landed() -> bool:  # the flight ends once both report landed (an event)
+            done = [watcher.first(f'flight_state_{v}', lambda s: s.value == 'landed')
+                    for v in ('front', 'rear')]
+            return all(done) and time.monotonic() - max(d.receipt for d in done) > 0.5
+        bag_dir, codes = fly(specs, out, domain, timeout_s=150.0, until=both_landed)
         seen = {k: watcher.samples(k) for k in ('action', 'degraded', 'land_front', 'land_rear')}
     finally:
         watcher.close()
