@@ -6,10 +6,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import os
-import signal
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -23,33 +19,14 @@ from collab_uav_sim.bag_reader import bag_info, read_bag
 pytestmark = pytest.mark.graph
 
 DATA = Path(__file__).resolve().parents[1] / 'data'
-CLI = str(Path(sys.executable).parent / 'collab-uav')
 DATA_BAGS = sorted(p / 'bag' for p in DATA.iterdir() if (p / 'bag' / 'metadata.yaml').is_file())
 
 
 @pytest.fixture(scope='module')
-def fresh_mission_bag(tmp_path_factory):
-    """A bag the mission writes now (the tests/data bags were written by an earlier version)."""
-    from conftest import next_domain_id
-    out = tmp_path_factory.mktemp('standard') / 'run'
-    domain = next_domain_id()
-    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_DOMAIN_ID=str(domain))
-    proc = subprocess.Popen([CLI, 'mission', '--scenario', 'step_x', '--duration', '3',
-                             '--out', str(out), '--domain-id', str(domain), '--quiet',
-                             '--no-report'], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, env=env)
-    try:
-        _, stderr = proc.communicate(timeout=300)
-    finally:
-        if proc.poll() is None:  # SIGINT: the mission stops its own graph (SIGKILL orphans it)
-            proc.send_signal(signal.SIGINT)
-            try:
-                proc.wait(timeout=30)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
-    assert proc.returncode == 0, stderr[-3000:]
-    return out / 'bag'
+def fresh_mission_bag(step_x_runs):
+    """A bag the mission writes now (the tests/data bags were written by an earlier version): the
+    first of the session's step_x pair (tests/graph/conftest.py), not a flight of its own."""
+    return step_x_runs[0][0] / 'bag'
 
 
 def mcap_file(bag: Path) -> Path:

@@ -4,25 +4,16 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from collab_uav_sim.bag_reader import pose_series, read_bag
+from support.missions import CLI, mission_command, mission_env
 
 pytestmark = pytest.mark.graph
 
-CLI = str(Path(sys.executable).parent / 'collab-uav')
-
-
-def mission_command(out: Path, domain_id: int, *extra: str) -> list[str]:
-    return [CLI, 'mission', '--out', str(out), '--domain-id', str(domain_id), '--quiet', *extra]
-
-
-def mission_env() -> dict[str, str]:
-    return dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
 
 
 def run_mission(out: Path, domain_id: int, *extra: str, timeout: float = 300.0):
@@ -30,30 +21,7 @@ def run_mission(out: Path, domain_id: int, *extra: str, timeout: float = 300.0):
                           text=True, timeout=timeout, env=mission_env())
 
 
-@pytest.fixture(scope='module')
-def step_x_runs(tmp_path_factory):
-    """Two full step_x missions with one seed, flown at the same time on two domains (the
-    lockstep makes each independent of the load; side by side they take half the suite time)."""
-    from conftest import next_domain_id
-    base = tmp_path_factory.mktemp('missions')
-    outs = [base / f'run{i}' for i in range(2)]
-    procs = [subprocess.Popen(mission_command(out, next_domain_id(), '--scenario', 'step_x',
-                                              '--seed', '3'),
-                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                              env=mission_env()) for out in outs]
-    results = []
-    try:
-        for out, proc in zip(outs, procs):
-            stdout, stderr = proc.communicate(timeout=300)
-            result = subprocess.CompletedProcess(proc.args, proc.returncode, stdout, stderr)
-            assert result.returncode == 0, result.stderr[-3000:]
-            results.append((out, result))
-    finally:
-        for proc in procs:  # a failure above: stop the other mission as Ctrl-C does
-            if proc.poll() is None:
-                proc.send_signal(signal.SIGINT)
-                proc.communicate(timeout=60)
-    return results
+# step_x_runs: tests/graph/conftest.py (shared with test_bag_standard.py)
 
 
 def test_default_mission_holds_the_relative_reference(step_x_runs):
