@@ -95,7 +95,8 @@ def faults_flight(duration_s: float = 18.0) -> tuple[Path, dict[str, int]]:
     """The ``faults`` scenario flown once per test session (bag folder, exit codes)."""
     from conftest import next_domain_id
     out = Path(tempfile.mkdtemp(prefix='faults-flight-'))
-    return fly(mission_specs('faults', out, duration_s), out, next_domain_id())
+    # the camera graph flies at a fraction of real time; 300 s only gives up on a broken graph
+    return fly(mission_specs('faults', out, duration_s), out, next_domain_id(), timeout_s=300.0)
 
 
 def separation_violations(front: np.ndarray, rear: np.ndarray, d_min: float = D_MIN_M,

@@ -25,7 +25,7 @@ DATA_BAGS = sorted(p / 'bag' for p in DATA.iterdir() if (p / 'bag' / 'metadata.y
 @pytest.fixture(scope='module')
 def fresh_mission_bag(step_x_runs):
     """A bag the mission writes now (the tests/data bags were written by an earlier version): the
-    first of the session's step_x pair (tests/graph/conftest.py), not a flight of its own."""
+    first of the session's step_x pair (tests/conftest.py), not a flight of its own."""
     return step_x_runs[0][0] / 'bag'
 
 

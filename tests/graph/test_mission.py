@@ -21,7 +21,7 @@ def run_mission(out: Path, domain_id: int, *extra: str, timeout: float = 300.0):
                           text=True, timeout=timeout, env=mission_env())
 
 
-# step_x_runs: tests/graph/conftest.py (shared with test_bag_standard.py)
+# step_x_runs: tests/conftest.py (shared with test_bag_standard.py)
 
 
 def test_default_mission_holds_the_relative_reference(step_x_runs):
@@ -109,28 +109,34 @@ def test_ctrl_c_stops_the_graph_and_leaves_a_readable_bag(tmp_path, domain_id):
     out = tmp_path / 'interrupted'
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
                ROS_DOMAIN_ID=str(domain_id))
+    from geometry_msgs.msg import PoseStamped
+    from collab_uav_common.ros import qos
+    from support.watcher import SteadyWatcher
+    watcher = SteadyWatcher(domain_id, 'ctrl_c_watcher')
+    watcher.subscribe('rel', PoseStamped, '/sim/relative_pose', qos.STATE)
     proc = subprocess.Popen([CLI, 'mission', '--scenario', 'step_x', '--out', str(out),
                              '--domain-id', str(domain_id), '--quiet', '--duration', '600'],
                             env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        deadline = time.monotonic() + 120
-        # wait until the flight is on (the simulator has logged its start and /clock runs)
-        while time.monotonic() < deadline:
-            log = out / 'logs' / 'simulator.log'
-            if log.is_file() and 'simulator:' in log.read_text() and (out / 'bag').exists():
-                break
-            time.sleep(0.2)
-        time.sleep(4.0)
+        # Ctrl-C once the flight is on: the watcher has 20 relative poses (the event, however
+        # slowly a busy machine starts the graph), and the recorder is subscribed by then
+        assert watcher.wait_for(lambda: len(watcher.samples('rel')) >= 20, 120.0,
+                                poll=lambda: proc.poll() is None or pytest.fail(
+                                    'the mission ended early'))
+        watcher.close()
         proc.send_signal(signal.SIGINT)
         _, stderr = proc.communicate(timeout=60)
     finally:
+        watcher.close() if watcher.context.ok() else None
         if proc.poll() is None:
             proc.kill()
     assert proc.returncode == 130, stderr[-2000:]
     assert 'interrupted' in stderr
     bag = read_bag(out / 'bag')
     assert len(bag['/sim/relative_pose']) > 10
-    time.sleep(0.5)
+    deadline = time.monotonic() + 20.0  # the graph leaves (an event, bounded)
+    while _processes_on_domain(domain_id) and time.monotonic() < deadline:
+        time.sleep(0.2)
     assert _processes_on_domain(domain_id) == [], 'processes left behind'
 
 

@@ -345,9 +345,12 @@ def rear_killed(tmp_path_factory):
     result: dict = {}
     try:
         graph.start()
-        assert watcher.wait_for(lambda: (watcher.matched() and _flying(watcher)
-                                         and watcher.samples('status')), 90.0, graph.check), \
-            'the watcher never saw the flight: ' + graph.tail('simulator')
+        def healthy() -> bool:  # flying, and the supervisor's last action is 'none'
+            actions = watcher.values('action')
+            return (watcher.matched() and _flying(watcher) and bool(watcher.samples('status'))
+                    and bool(actions) and actions[-1] == 'none')
+        assert watcher.wait_for(healthy, 90.0, graph.check), \
+            'the watcher never saw a healthy flight: ' + graph.tail('simulator')
         killed = time.time()
         os.kill(graph.procs['rear_controller'].pid, signal.SIGKILL)
 
@@ -357,8 +360,9 @@ def rear_killed(tmp_path_factory):
         result['alive'] = {n: p.poll() is None for n, p in graph.procs.items()}
         result['actions'] = [(round(s.source - killed, 3), s.value)
                              for s in watcher.samples('action')]
-        # what the supervisor did before the fault (nothing, in a valid run) and why
-        result['before_kill'] = [(t, a) for t, a in result['actions'] if t < 0 and a != 'none']
+        # a land before the fault (the formation then was not flying: the case was not tested)
+        result['before_kill'] = [(t, a) for t, a in result['actions']
+                                 if t < 0 and a == 'land_both']
         result['status_before_kill'] = sorted({s.value for s in watcher.samples('status')
                                                if s.source < killed and s.value != 'ok'})
         # the supervisor's own publication times (source timestamps), after the kill
@@ -384,8 +388,8 @@ def rear_killed(tmp_path_factory):
 
 def test_case17_kill_9_of_the_rear_controller_leaves_the_others_alive_and_clean(rear_killed):
     r = rear_killed
-    # the fault struck a healthy formation (else the case was not tested: say why)
-    assert not r['before_kill'], ('the supervisor acted before the kill', r['before_kill'],
+    # the fault struck a flying formation (else the case was not tested: say why)
+    assert not r['before_kill'], ('the supervisor landed before the kill', r['before_kill'],
                                   r['status_before_kill'][:5])
     assert r['alive']['rear_controller'] is False
     others_alive = [alive for name, alive in r['alive'].items() if name != 'rear_controller']
