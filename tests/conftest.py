@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import itertools
 import os
+from pathlib import Path
 
 import pytest
 
@@ -10,6 +11,12 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.pop('ROS_LOCALHOST_ONLY', None)  # deprecated in Jazzy; it would only warn
 os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
 os.environ.setdefault('RCUTILS_LOGGING_BUFFERED_STREAM', '0')
+# The project's Fast DDS profile for this process's own participants and every process a test
+# starts (missions set it themselves): loopback transports and a 4 s participant lease, so that
+# a peer a test SIGKILLs leaves discovery within 4 s (config/fastdds_shm.xml).
+os.environ.setdefault('FASTRTPS_DEFAULT_PROFILES_FILE', str(
+    Path(__file__).resolve().parents[1] / 'src' / 'collab_uav_common' / 'collab_uav_common'
+    / 'config' / 'fastdds_shm.xml'))
 
 # Domain ids for tests that each need a graph of their own (valid Linux DDS ports: ids 0-101).
 _DOMAIN_BASE = int(os.environ['ROS_DOMAIN_ID'])
@@ -50,3 +57,18 @@ def ros_context(domain_id):
         yield context
     finally:
         rclpy.try_shutdown(context=context)
+
+
+@pytest.fixture(scope='session')
+def step_x_runs(tmp_path_factory):
+    """Two full step_x missions with one seed (30 s, the paper's Table 5 step), flown side by side
+    on two domains, once per session: the mission tests read the first bag and compare the two
+    (determinism), the bag-standard tests read the first bag with the mcap libraries."""
+    from support.missions import fly_side_by_side
+    base = tmp_path_factory.mktemp('missions')
+    outs = [base / f'run{i}' for i in range(2)]
+    results = fly_side_by_side(outs, [next_domain_id(), next_domain_id()],
+                               '--scenario', 'step_x', '--seed', '3')
+    for result in results:
+        assert result.returncode == 0, result.stderr[-3000:]
+    return list(zip(outs, results))

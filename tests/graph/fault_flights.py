@@ -73,7 +73,7 @@ def fly(specs: list[ProcessSpec], out: Path, domain_id: int, timeout_s: float = 
             assert time.monotonic() - start < timeout_s, (
                 'the mission did not finish:\n' + graph.tail('simulator'))
             time.sleep(0.1)
-        time.sleep(0.3)  # the last messages reach the recorder
+        # the recorder stops last, after the others have left one at a time (Graph.stop)
         codes.update(graph.stop([s.name for s in specs if s.name != 'recorder']))
         codes.update(graph.stop(['recorder'], grace_s=10.0))
     finally:
@@ -92,7 +92,8 @@ def faults_flight(duration_s: float = 18.0) -> tuple[Path, dict[str, int]]:
     """The ``faults`` scenario flown once per test session (bag folder, exit codes)."""
     from conftest import next_domain_id
     out = Path(tempfile.mkdtemp(prefix='faults-flight-'))
-    return fly(mission_specs('faults', out, duration_s), out, next_domain_id())
+    # the camera graph flies at a fraction of real time; 300 s only gives up on a broken graph
+    return fly(mission_specs('faults', out, duration_s), out, next_domain_id(), timeout_s=300.0)
 
 
 def separation_violations(front: np.ndarray, rear: np.ndarray, d_min: float = D_MIN_M,

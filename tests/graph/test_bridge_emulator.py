@@ -353,7 +353,7 @@ def test_mission_over_the_wire_takes_off_flies_and_lands_as_a_formation(domain_i
     loopback addresses), two bridges, the controllers and the safety supervisor; step_x for 12 s of
     sim time. Both emulated drones take off together, fly the step, and land at the end (the
     emulator's own flight states, from its /diagnostics in the bag); the report names the
-    scenario and compares with the paper's Table 5 (issue 18)."""
+    scenario and compares with the paper's Table 5."""
     import json
 
     from collab_uav_tools.bag_reader import diagnostic_statuses, pose_series, read_bag

@@ -4,25 +4,16 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from collab_uav_tools.bag_reader import pose_series, read_bag
+from support.missions import CLI, mission_command, mission_env
 
 pytestmark = pytest.mark.graph
 
-CLI = str(Path(sys.executable).parent / 'collab-uav')
-
-
-def mission_command(out: Path, domain_id: int, *extra: str) -> list[str]:
-    return [CLI, 'mission', '--out', str(out), '--domain-id', str(domain_id), '--quiet', *extra]
-
-
-def mission_env() -> dict[str, str]:
-    return dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
 
 
 def run_mission(out: Path, domain_id: int, *extra: str, timeout: float = 300.0):
@@ -30,30 +21,7 @@ def run_mission(out: Path, domain_id: int, *extra: str, timeout: float = 300.0):
                           text=True, timeout=timeout, env=mission_env())
 
 
-@pytest.fixture(scope='module')
-def step_x_runs(tmp_path_factory):
-    """Two full step_x missions with one seed, flown at the same time on two domains (the
-    lockstep makes each independent of the load; side by side they take half the suite time)."""
-    from conftest import next_domain_id
-    base = tmp_path_factory.mktemp('missions')
-    outs = [base / f'run{i}' for i in range(2)]
-    procs = [subprocess.Popen(mission_command(out, next_domain_id(), '--scenario', 'step_x',
-                                              '--seed', '3'),
-                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                              env=mission_env()) for out in outs]
-    results = []
-    try:
-        for out, proc in zip(outs, procs):
-            stdout, stderr = proc.communicate(timeout=300)
-            result = subprocess.CompletedProcess(proc.args, proc.returncode, stdout, stderr)
-            assert result.returncode == 0, result.stderr[-3000:]
-            results.append((out, result))
-    finally:
-        for proc in procs:  # a failure above: stop the other mission as Ctrl-C does
-            if proc.poll() is None:
-                proc.send_signal(signal.SIGINT)
-                proc.communicate(timeout=60)
-    return results
+# step_x_runs: tests/conftest.py (shared with test_bag_standard.py)
 
 
 def test_default_mission_holds_the_relative_reference(step_x_runs):
@@ -88,6 +56,9 @@ def test_mission_bag_has_every_topic_of_the_run_from_the_start(step_x_runs):
 
 def test_two_lockstep_runs_with_one_seed_fly_identical_trajectories(step_x_runs):
     (a, _), (b, _) = step_x_runs
+    for out in (a, b):  # first: no lockstep command timeout fired (a lost command stream)
+        log = (out / 'logs' / 'simulator.log').read_text(errors='replace')
+        assert 'no cmd_vel' not in log, f'a command timeout fired in {out}'
     bag_a, bag_b = read_bag(a / 'bag'), read_bag(b / 'bag')
     for topic in ('/sim/front/pose', '/sim/rear/pose', '/sim/load/pose'):
         ta, xa, qa = pose_series(bag_a, topic, stamp='header')
@@ -133,55 +104,43 @@ def _processes_on_domain(domain_id: int) -> list[int]:
     return found
 
 
-def test_ctrl_c_stops_the_graph_and_leaves_a_readable_bag(tmp_path, domain_id, ros_context):
+def test_ctrl_c_stops_the_graph_and_leaves_a_readable_bag(tmp_path, domain_id):
     import signal
     import time
 
-    from rclpy.executors import SingleThreadedExecutor
-    from rosgraph_msgs.msg import Clock
-
-    from collab_uav_common.ros import qos
-    from rclpy.node import Node
-    listener = Node('ctrl_c_clock', context=ros_context)
-    clock = [0.0]
-    listener.create_subscription(Clock, '/clock', lambda m: clock.__setitem__(
-        0, m.clock.sec + 1e-9 * m.clock.nanosec), qos.CLOCK)
-    executor = SingleThreadedExecutor(context=ros_context)
-    executor.add_node(listener)
     out = tmp_path / 'interrupted'
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
                ROS_DOMAIN_ID=str(domain_id))
+    from geometry_msgs.msg import PoseStamped
+    from collab_uav_common.ros import qos
+    from support.watcher import SteadyWatcher
+    watcher = SteadyWatcher(domain_id, 'ctrl_c_watcher')
+    watcher.subscribe('rel', PoseStamped, '/sim/relative_pose', qos.STATE)
     proc = subprocess.Popen([CLI, 'mission', '--scenario', 'step_x', '--out', str(out),
                              '--domain-id', str(domain_id), '--quiet', '--duration', '600'],
                             env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        deadline = time.monotonic() + 120
-        # wait until the flight is on (the simulator has logged its start and /clock runs)
-        while time.monotonic() < deadline:
-            log = out / 'logs' / 'simulator.log'
-            if log.is_file() and 'simulator:' in log.read_text() and (out / 'bag').exists():
-                break
-            time.sleep(0.2)
-        # interrupt in flight: once the sim time has passed 3 s (a flight, not a start-up)
-        while time.monotonic() < deadline + 120 and clock[0] < 3.0:
-            executor.spin_once(timeout_sec=0.1)
-        assert clock[0] >= 3.0, 'the flight did not start'
+        # Ctrl-C once the flight is on: the watcher has 20 relative poses (the event, however
+        # slowly a busy machine starts the graph), and the recorder is subscribed by then
+        assert watcher.wait_for(lambda: len(watcher.samples('rel')) >= 20, 120.0,
+                                poll=lambda: proc.poll() is None or pytest.fail(
+                                    'the mission ended early'))
+        watcher.close()
         proc.send_signal(signal.SIGINT)
         _, stderr = proc.communicate(timeout=60)
     finally:
+        watcher.close() if watcher.context.ok() else None
         if proc.poll() is None:
             proc.kill()
-        executor.shutdown()
-        listener.destroy_node()
     assert proc.returncode == 130, stderr[-2000:]
     assert 'interrupted' in stderr
     bag = read_bag(out / 'bag')
     assert len(bag['/sim/relative_pose']) > 10
-    end = time.monotonic() + 10.0  # a loaded machine reaps the stopped graph late
-    while time.monotonic() < end and _processes_on_domain(domain_id):
+    deadline = time.monotonic() + 20.0  # the graph leaves (an event, bounded)
+    while _processes_on_domain(domain_id) and time.monotonic() < deadline:
         time.sleep(0.2)
     assert _processes_on_domain(domain_id) == [], 'processes left behind'
-    # The summary tells the sim time reached, not the 600 s asked for (issue 18).
+    # The summary tells the sim time reached, not the 600 s asked for.
     import json
     import re
     summary = json.loads((out / 'mission.json').read_text())

@@ -24,14 +24,8 @@ from collab_uav_control.controller_base_node import REJECTION_REPORT_S
 from collab_uav_control.controllers import (FrontAutopilot, RearController, RelativeState,
                                             VehicleState)
 from collab_uav_control.gains import vehicle_gains
-
-
-class FakeSteadyClock:
-    def __init__(self):
-        self.t = 1000.0
-
-    def __call__(self) -> float:
-        return self.t
+from support.clocks import FakeSteadyClock
+from support.ros import spin_until
 
 
 class Harness:
@@ -64,15 +58,6 @@ def pose_msg(t, position, rpy=(0.0, 0.0, 0.0), frame='map'):
     o = msg.pose.orientation
     o.x, o.y, o.z, o.w = (float(v) for v in q)
     return msg
-
-
-def spin_until(executor, predicate, timeout_s=5.0):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        executor.spin_once(timeout_sec=0.02)
-        if predicate():
-            return True
-    return False
 
 
 def command_of(msg: TwistStamped) -> np.ndarray:
@@ -172,6 +157,12 @@ def test_front_without_reference_sends_no_lqr_command(front):
     spin_until(ex, lambda: False, timeout_s=0.3)
     assert all(np.all(command_of(m) == 0.0) for m in h.commands)
     assert 'no reference yet' in node.hover_reasons()
+    # not vacuous: with a reference, the same harness receives the LQR's (non-zero) command
+    h.pub('/front/reference', PoseStamped).publish(pose_msg(1.0, (1.0, 0.0, 1.0)))
+    assert spin_until(ex, lambda: node.references.has_any())
+    h.set_time(1.065)
+    h.pub('/mocap/front/pose', PoseStamped).publish(pose_msg(1.065, (0.0, 0.0, 1.0)))
+    assert spin_until(ex, lambda: any(np.any(command_of(m) != 0.0) for m in h.commands))
 
 
 @pytest.fixture
@@ -222,6 +213,9 @@ def test_rear_mocap_waits_for_both_poses_of_one_instant(rear_factory):
     h.pub('/mocap/rear/pose', PoseStamped).publish(pose_msg(1.935, (0.0, 0.0, 1.0)))
     spin_until(ex, lambda: False, timeout_s=0.3)
     assert all(np.all(command_of(m) == 0.0) for m in h.commands)
+    # not vacuous: the rear pose of the same instant completes the pair, and a command comes
+    h.pub('/mocap/rear/pose', PoseStamped).publish(pose_msg(2.0, (0.0, 0.0, 1.0)))
+    assert spin_until(ex, lambda: any(np.any(command_of(m) != 0.0) for m in h.commands))
 
 
 def test_rear_camera_mode_uses_the_observer_outputs(rear_factory):
