@@ -375,8 +375,10 @@ def test_mission_over_the_wire_takes_off_flies_and_lands_as_a_formation(domain_i
                     not states[v] or states[v][-1] != values[f'{v}.flight_state']):
                 states[v].append(values[f'{v}.flight_state'])
     for v, seq in states.items():
-        assert seq[0] == 'landed' and 'hovering' in seq, (v, seq)
-        assert seq[-1] == 'landed' and 'landed' in seq[seq.index('hovering'):], (v, seq)
+        # airborne: hovering, or flying while it moves (the firmware's two airborne states)
+        airborne = [i for i, s in enumerate(seq) if s in ('hovering', 'flying')]
+        assert seq[0] == 'landed' and airborne, (v, seq)
+        assert seq[-1] == 'landed' and 'landed' in seq[airborne[0]:], (v, seq)
         assert 'emergency' not in seq, (v, seq)
     summary = json.loads((out / 'mission.json').read_text())
     assert summary['formation']['airborne'] == {'front': True, 'rear': True}
@@ -393,7 +395,8 @@ def test_mission_over_the_wire_takes_off_flies_and_lands_as_a_formation(domain_i
     # the report knows its scenario and compares with the paper
     metrics = json.loads((out / 'metrics.json').read_text())
     assert metrics['scenario'] == 'step_x' and metrics['paper_table'] == 5
-    assert metrics['run_end_s'] <= 12.0 + 1e-6, 'the landing was measured as flight'
+    # the flight ends with the first sample at or past 12 s: the landing is not measured
+    assert metrics['run_end_s'] <= 12.0 + 0.1, 'the landing was measured as flight'
     report = (out / 'report.md').read_text()
     assert report.startswith('# Report: step_x') and 'Table 5' in report
     paper_row = next(line for line in report.splitlines() if line.startswith('| x |'))

@@ -149,6 +149,34 @@ def test_the_checks_catch_a_violation_and_a_cycle():
     assert cycles({'a': {'b'}, 'b': {'c'}, 'c': {'a'}, 'd': {'a'}}) == [['a', 'b', 'c']]
 
 
+def imported_modules_of(path: Path) -> set[str]:
+    """The module each import statement of ``path`` names (``from M import x`` names M)."""
+    names: set[str] = set()
+    package = module_name(path) if path.name == '__init__.py' \
+        else module_name(path).rsplit('.', 1)[0]
+    for node in ast.walk(ast.parse(path.read_text(encoding='utf-8'))):
+        if isinstance(node, ast.Import):
+            names |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ''
+            if node.level:
+                parts = package.split('.')
+                base = '.'.join(parts[:len(parts) - node.level + 1] + ([base] if base else []))
+            names.add(base)
+    return names
+
+
+def test_every_project_import_names_a_module_that_exists():
+    """An import of a moved or misspelt module (a lazy one inside a function too) fails here,
+    not in front of a user: every collab_uav_* / ardrone_bridge module named exists."""
+    modules = project_modules()
+    tops = {name.split('.')[0] for name in modules}
+    missing = sorted(f'{m} imports {name}' for m, path in modules.items()
+                     for name in imported_modules_of(path)
+                     if name.split('.')[0] in tops and name not in modules)
+    assert missing == []
+
+
 def test_no_library_module_imports_a_command_module():
     """Commands (collab_uav_tools.commands.*) are leaves of the application: only the CLI
     dispatcher and other commands may import them."""

@@ -15,8 +15,8 @@ lockstep with its first command for a current period. A period's outputs are re-
 ``camera_ack_topic`` set (camera missions in lockstep), a period also waits until the camera
 pipeline has acknowledged every frame already published (it returns each frame's header once its fix
 is out or the frame is rejected): the fixes then reach the relative estimator within a period of sim
-time however slow the machine, instead of queueing behind a lockstep that outruns the camera node (a
-fresh-clone run saw fixes 3 s of sim time late and a 25 cm estimation error). A pipeline silent for
+time however slow the machine, instead of queueing behind a lockstep that outruns the camera node
+(docs/decisions.md, "The camera-synchronous lockstep"). A pipeline silent for
 ``camera_ack_timeout_s`` is not waited for again until it answers. The protocol is the pure state
 machine :mod:`collab_uav_sim.lockstep`; this node feeds it commands, acknowledgements, its
 publications and a 20 ms steady-clock tick, and does what it decides (start, re-send, advance).
@@ -370,8 +370,7 @@ class SimulatorNode(Node):
         self.done = True
         # The end is announced once every reliable reader (the bag recorder above all) holds
         # what was published: a mission stops the graph on 'complete', and a recorder starved of
-        # CPU had not yet received the last 14 periods of a suite run's flight when the simulator
-        # exited. Bounded, so a reader that never acknowledges cannot hold the run.
+        # CPU can be periods behind. Bounded, so a reader that never acknowledges cannot hold it.
         deadline = time.monotonic() + FINAL_DELIVERY_S
         unacked = []
         for pub in self.publishers:
@@ -437,9 +436,9 @@ class SimulatorNode(Node):
                 t, 'rear/base_link', truth.relative_position,
                 quaternion_from_rpy(0.0, 0.0, float(truth.relative_yaw))))
         if self.step_count == 0 and self.config.publish_sensors:
-            # re-sent with the period too: an IMU subscription that matched after the first
-            # publish (seen in a suite run) left the camera-mode rear controller, which pairs its
-            # IMU by stamp, without period 0 until the 30 s start-up timeout
+            # re-sent with the period too: a camera-mode rear controller, which pairs its IMU by
+            # stamp, whose IMU subscription matched after the first publish would wait for period
+            # 0 until the 30 s start-up timeout
             self._publish_initial_imu()
         if self.step_count == 0 and self.camera is not None:
             # The frame exposed at t = 0 with period 0 (like the initial IMU sample), so the

@@ -119,14 +119,18 @@ def load_series(bag) -> dict[str, Any]:
     elif bag.get('/mocap/front/pose') and bag.get('/mocap/rear/pose'):
         t, p = _relative_from_mocap(bag)
         series['relative_estimate'] = (t, p, 'motion capture')
-    # The flight is the scenario's duration: what a bag holds after it (the formation landing
-    # of an over-the-wire mission) is not measured against the references.
+    # The flight is the scenario's duration, up to the first sample at or past it (the period a
+    # lockstep run ends on): what a bag holds later (the formation landing of an over-the-wire
+    # mission) is not measured against the references.
     end = info.get('duration_s')
     if isinstance(end, (int, float)) and end > 0:
         for key in ('front_truth', 'front_estimate', 'relative_truth', 'relative_estimate'):
             if key in series:
                 t, p, *rest = series[key]
-                keep = t <= end + 1e-6
+                keep = t < end - 1e-9
+                after = np.flatnonzero(~keep)
+                if after.size:
+                    keep[after[0]] = True
                 series[key] = (t[keep], p[keep], *rest)
     if 'front_truth' not in series and 'front_estimate' not in series:
         raise ReportError('the bag has no front UAV position (/sim/front/pose, /front/odom or '

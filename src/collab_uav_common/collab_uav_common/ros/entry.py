@@ -102,10 +102,8 @@ def end_process_now(status: int) -> None:
 
     Why: everything the node owned is destroyed and rclpy is shut down by now; what remains is
     interpreter finalisation and the C++ static destructors of Fast DDS's process-wide singletons,
-    where exit hangs are known (eProsima/Fast-DDS#1921, #6193). A controller here hung after its
-    stop three times in fresh-clone suite runs, ignoring SIGINT and SIGTERM until SIGKILL; the
-    last time SIGUSR1 gave no stack dump, so it was past faulthandler, i.e. in that finalisation.
-    Nothing of ours runs at exit (no atexit handler; the bridge's video worker is stopped with
+    where exit hangs are known (eProsima/Fast-DDS#1921, #6193; docs/decisions.md, "Nodes end with
+    os._exit"). Nothing of ours runs at exit (no atexit handler; the bridge's video worker is stopped with
     the node), so skipping it loses nothing.
     """
     for stream in (sys.stdout, sys.stderr):

@@ -171,7 +171,7 @@ class TeleopKeys:
 
 
 def _parser():
-    from .common import OneLineParser
+    from collab_uav_tools.common import OneLineParser
     parser = OneLineParser(prog=PROG, description='Keyboard control of the front UAV reference. '
                            + HELP)
     parser.add_argument('--step', type=float, default=0.25, metavar='M',
@@ -212,7 +212,7 @@ def run(argv: Sequence[str] | None = None) -> int:
     import termios
     import tty
 
-    from .common import parse_or_report
+    from collab_uav_tools.common import parse_or_report
     parser = _parser()
     args, status = parse_or_report(parser, sys.argv[1:] if argv is None else argv)
     if args is None:
@@ -234,7 +234,7 @@ def run(argv: Sequence[str] | None = None) -> int:
     from geometry_msgs.msg import PoseStamped
     from std_msgs.msg import Empty
 
-    from .common import RosSession, absolute_topic
+    from collab_uav_tools.common import RosSession, absolute_topic
 
     ns = absolute_topic(args.namespace).rstrip('/')
     reference_topic = f'{ns}/reference'
