@@ -184,6 +184,66 @@ class SensorsConfig:
         return {'full': 200.0, 'demo': 15.0}.get(self.navdata_mode, 15.0)
 
 
+@dataclass(frozen=True)
+class PlantConfig:
+    """The simulator's physical plant (``config/plant.yaml``, docs/simulator.md §2.1), beside the
+    identified design model the controllers' gains come from.
+
+    tilt_acceleration_gain: horizontal acceleration per unit of tan(tilt), m/s^2 ('physical' = the
+    configured gravity: a free rigid body with its altitude held accelerates at g tan theta);
+    drag: linear drag per unit mass along the heading x, y axes, 1/s; vertical_speed_gain_scale:
+    factor on the identified vertical-speed DC gain; command_delay_s / sensor_delay_s: transport
+    delays of cmd_vel into the firmware and of every sensor sample to its consumer, s (rounded to
+    whole control periods).
+    """
+
+    tilt_acceleration_gain: str | float = 'physical'
+    drag: tuple[float, float] = (0.374, 0.203)
+    vertical_speed_gain_scale: float = 1.0
+    command_delay_s: float = 0.0
+    sensor_delay_s: float = 0.0
+    source: str = '<defaults>'
+
+
+def plant_config_from_mapping(data: Any, source: str) -> PlantConfig:
+    """Build a :class:`PlantConfig` from a ``plant:`` section: a mapping whose optional ``file``
+    names a plant file (``config/<file>.yaml`` or a path) the other keys are merged over."""
+    if not isinstance(data, dict):
+        raise ConfigError('expected a mapping (file: NAME and/or plant keys)', source=source,
+                          key='plant')
+    data = copy.deepcopy(data)
+    name = data.pop('file', None)
+    src = source
+    if name:
+        if not isinstance(name, str):
+            raise ConfigError(f'expected a file name, got {name!r}', source=source,
+                              key='plant.file')
+        base = load_yaml(name)
+        if not isinstance(base, dict):
+            raise ConfigError('top level must be a mapping', source=str(name))
+        base = base.get('plant', base)
+        src = str(config_path(name)) if not Path(name).suffix else name
+        from collab_uav_sim.sim_setup import deep_merge
+        data = deep_merge(base, data)
+    tilt = data.pop('tilt_acceleration_gain', 'physical')
+    if tilt != 'physical' and (isinstance(tilt, bool) or not isinstance(tilt, (int, float))
+                               or not math.isfinite(tilt) or tilt <= 0):
+        raise ConfigError(f"expected 'physical' or a positive number, got {tilt!r}", source=src,
+                          key='plant.tilt_acceleration_gain')
+    plant = _build(PlantConfig, data, src, 'plant.')
+    plant = replace(plant, tilt_acceleration_gain=tilt if tilt == 'physical' else float(tilt),
+                    source=src)
+    for key in ('vertical_speed_gain_scale',):
+        if not getattr(plant, key) > 0:
+            raise ConfigError('must be positive', source=src, key=f'plant.{key}')
+    for key in ('command_delay_s', 'sensor_delay_s'):
+        if not 0.0 <= getattr(plant, key) <= 5.0:
+            raise ConfigError('must be in [0, 5] s', source=src, key=f'plant.{key}')
+    if any(c < 0 for c in plant.drag):
+        raise ConfigError('must be >= 0', source=src, key='plant.drag')
+    return plant
+
+
 def _default_uavs() -> tuple[UavConfig, ...]:
     return (UavConfig('front', (1.75, 0.0, 0.0), 0.5, 25.0),
             UavConfig('rear', (-1.75, 0.0, 0.0), 0.5, 22.22))
@@ -200,6 +260,8 @@ class SimConfig:
     initial_flight_state: str = 'landed'
     sensors: SensorsConfig = field(default_factory=SensorsConfig)
     source: str = '<defaults>'
+    # None: the vehicle flies the identified design model (vehicle.drag / tilt_force_gain).
+    plant: PlantConfig | None = None
 
     def __post_init__(self) -> None:
         src = self.source
@@ -341,7 +403,7 @@ def _coerce(value: Any, default: Any, src: str, key: str) -> Any:
 
 def sim_config_from_mapping(data: dict[str, Any], source: str = '<mapping>') -> SimConfig:
     """Build a :class:`SimConfig` from a parsed sim.yaml mapping (missing sections = defaults)."""
-    allowed = {'physics', 'vehicle', 'load', 'uavs', 'initial_flight_state', 'sensors'}
+    allowed = {'physics', 'vehicle', 'load', 'uavs', 'initial_flight_state', 'sensors', 'plant'}
     for key in data:
         if key not in allowed:
             raise ConfigError(f'unknown key (allowed: {", ".join(sorted(allowed))})',
@@ -384,7 +446,9 @@ def sim_config_from_mapping(data: dict[str, Any], source: str = '<mapping>') -> 
     return SimConfig(physics=physics, vehicle=_build(VehicleConfig, data.get('vehicle'), source,
                                                      'vehicle.'),
                      load=_build(LoadConfig, data.get('load'), source, 'load.'), uavs=uavs,
-                     initial_flight_state=state, sensors=sensors, source=source)
+                     initial_flight_state=state, sensors=sensors, source=source,
+                     plant=(plant_config_from_mapping(data['plant'], source)
+                            if data.get('plant') is not None else None))
 
 
 def load_sim_config(path: str | PathLike[str] | None = None) -> SimConfig:

@@ -22,7 +22,8 @@ The run is a pure function of configuration and seed.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from collections import deque
+from dataclasses import dataclass, field, replace
 from enum import Enum
 
 import numpy as np
@@ -117,10 +118,26 @@ class Simulation:
         self.mass = np.full(n, veh.mass)
         self.inertia = np.tile(np.array(veh.inertia, float), (n, 1))
         p = self.loop_params
-        self.drag = (np.array([p.pitch_to_speed_pole, p.roll_to_speed_pole])
-                     if veh.drag == 'model' else np.array(veh.drag, float))
-        self.kappa = (np.array([p.pitch_to_speed_gain, p.roll_to_speed_gain]) / self.g
-                      if veh.tilt_force_gain == 'model' else np.array(veh.tilt_force_gain, float))
+        plant = cfg.plant
+        if plant is None:
+            # the design model flies: drag and tilt gain reproduce the identified theta -> u
+            self.drag = (np.array([p.pitch_to_speed_pole, p.roll_to_speed_pole])
+                         if veh.drag == 'model' else np.array(veh.drag, float))
+            self.kappa = (np.array([p.pitch_to_speed_gain, p.roll_to_speed_gain]) / self.g
+                          if veh.tilt_force_gain == 'model'
+                          else np.array(veh.tilt_force_gain, float))
+            self.command_delay_steps = self.sensor_delay_steps = 0
+        else:
+            # the physical plant (config/plant.yaml): g tan(theta), fitted drag and vz gain
+            self.drag = np.array(plant.drag, float)
+            gain = (self.g if plant.tilt_acceleration_gain == 'physical'
+                    else float(plant.tilt_acceleration_gain))
+            self.kappa = np.full(2, gain / self.g)
+            p = replace(p, vz_gain=p.vz_gain * plant.vertical_speed_gain_scale)
+            self.loop_params = p
+            period = cfg.physics.control_period
+            self.command_delay_steps = int(round(plant.command_delay_s / period))
+            self.sensor_delay_steps = int(round(plant.sensor_delay_s / period))
         self.loop = InnerLoop(p, n, self.h, veh.limits)
         self._maps: dict[float, tuple[np.ndarray, np.ndarray]] = {}
         self._kp = veh.vz_feedback_gain
@@ -153,6 +170,12 @@ class Simulation:
         self.z_offset = np.zeros(n)
         self._z_offset_l = [0.0] * n
         self.user_cmd = np.zeros((n, 4))
+        self.requested_cmd = np.zeros((n, 4))
+        # commands and samples in transit (plant delays, whole control periods)
+        self._cmd_pipe: deque[np.ndarray] = deque(np.zeros((n, 4))
+                                                  for _ in range(self.command_delay_steps))
+        self._sample_pipe: deque[list[SensorSample]] = deque(
+            [] for _ in range(self.sensor_delay_steps))
         if hover:
             self.states = [FlightState.HOVERING] * n
             self.motors[:] = True
@@ -393,7 +416,12 @@ class Simulation:
             c = np.asarray(cmd, dtype=float).reshape(-1)
             if c.size != 4:
                 raise SimulationError(f'command for {name!r} must have 4 entries, got {c.size}')
-            self.user_cmd[self._idx(name)] = np.nan_to_num(c, nan=0.0)
+            self.requested_cmd[self._idx(name)] = np.nan_to_num(c, nan=0.0)
+        if self._cmd_pipe:
+            self._cmd_pipe.append(self.requested_cmd.copy())
+            self.user_cmd = self._cmd_pipe.popleft()
+        else:
+            self.user_cmd = self.requested_cmd.copy()
         period = self.config.physics.control_period if dt is None else float(dt)
         if not (math.isfinite(period) and period > 0.0):
             raise SimulationError(f'dt must be positive, got {dt}')
@@ -435,6 +463,11 @@ class Simulation:
         self._prev_rates = snap1.rates.copy()
         self._snap = snap1
         samples.sort(key=lambda s: s.stamp)
+        if self._sample_pipe:
+            # a delayed sample reaches its consumer d periods late, stamped on arrival
+            shift = self.sensor_delay_steps * period
+            self._sample_pipe.append(samples)
+            samples = [replace(x, stamp=x.stamp + shift) for x in self._sample_pipe.popleft()]
         return StepResult(self.time, samples, self.truth(snap1))
 
     # ------------------------------------------------------------------ truth
