@@ -75,7 +75,7 @@ def test_front_step_on_the_plant_overshoots_like_the_flights(axis: str) -> None:
 
 @pytest.mark.parametrize('axis', [
     pytest.param('x', marks=pytest.mark.xfail(
-        strict=True, reason='predicted 6.8 s: the load pulls the front back through the links '
+        strict=True, reason='predicted 6.7 s: the load pulls the front back through the links '
         'while the rear lags (docs/simulator.md §2.1); with a massless load 5.3 s')),
     'y', 'z'])
 def test_front_step_on_the_plant_settles_like_the_flights(axis: str) -> None:
@@ -85,10 +85,14 @@ def test_front_step_on_the_plant_settles_like_the_flights(axis: str) -> None:
 
 
 def test_x_is_slowed_by_the_load_coupling_not_by_the_plant() -> None:
-    """A massless load gives the flights' x settling time: the slowdown is the load's pull."""
+    """A massless load gives the flights' x settling time: the slowdown is the load's pull (its
+    weight and the wakes on it, through the tilted links)."""
     from dataclasses import replace
     config = scenario_sim_config(load_scenario('step_x'))
-    light = replace(config, load=replace(config.load, mass=1e-3))
+    # a massless load, and no wake pushing on it (which would load the links again)
+    light = replace(config, load=replace(config.load, mass=1e-3),
+                    plant=replace(config.plant, downwash=replace(config.plant.downwash,
+                                                                 enabled=False)))
     m = fly_step('x', light)
     assert m['settling_time_s'] == pytest.approx(FLIGHT['x'][0], rel=0.2), m
     assert m['settling_time_s'] < _step_metrics('x')['settling_time_s'] - 0.8
@@ -140,3 +144,70 @@ def test_bad_plant_parameters_are_rejected_by_name(bad: dict, key: str | None) -
         plant_config_from_mapping({'file': 'plant', **bad}, '<test>')
     if key:
         assert key in str(err.value)
+
+
+def _plant(**sections) -> SimConfig:
+    plant = plant_config_from_mapping({'file': 'plant', 'command_delay_s': 0.0, **sections}, '<t>')
+    return SimConfig(initial_flight_state='hovering', plant=plant)
+
+
+def test_dryden_gusts_have_the_mil_f_8785c_low_altitude_intensity() -> None:
+    """At h = 1 m with W20 = 7.7 m/s: sigma_u = 0.1 W20 / (0.177 + 0.000823 h_ft)^0.4 = 1.53 m/s,
+    L_u / V = 7.8 s; the simulated stationary std agrees (discrete Lyapunov of the filter)."""
+    from scipy.linalg import solve_discrete_lyapunov
+    sim = Simulation(_plant(turbulence={'enabled': True}), seed=4)
+    h_ft = 1.0 / 0.3048
+    sigma = 0.77 / (0.177 + 0.000823 * h_ft) ** 0.4
+    assert sim.turbulence_sigma == pytest.approx(sigma)
+    assert sim.turbulence_time_constant == pytest.approx(
+        h_ft / (0.177 + 0.000823 * h_ft) ** 1.2 * 0.3048)
+    ad, bd = sim._dryden
+    p = solve_discrete_lyapunov(ad, bd @ bd.T * np.pi / sim.h)
+    std = np.sqrt(np.diag(sim._dryden_C @ p @ sim._dryden_C.T))
+    np.testing.assert_allclose(std, sigma, rtol=0.02)
+    # and it moves a hovering UAV, reproducibly for one seed, differently for another
+    def drift(seed: int) -> np.ndarray:
+        s = Simulation(_plant(turbulence={'enabled': True}), seed=seed)
+        for _ in range(60):
+            r = s.step()
+        return r.truth.uav_position[:, :2]
+    a, b, c = drift(4), drift(4), drift(5)
+    np.testing.assert_array_equal(a, b)
+    assert np.max(np.abs(a - c)) > 1e-3 and np.max(np.abs(a)) > 1e-3
+
+
+def test_downwash_pushes_the_load_down_with_a_share_of_the_thrust() -> None:
+    """k = C_d D w / A = 1.2 * 0.02 * 0.5 / 0.126: each UAV then carries k T more; in hover
+    the total thrust T = (m_uavs + m_load) g + k T = (m_uavs + m_load) g / (1 - k)."""
+    on = Simulation(_plant(downwash={'enabled': True}))
+    off = Simulation(_plant())
+    k = 1.2 * 0.02 * 0.5 / 0.126
+    for _ in range(40):
+        r_on, r_off = on.step(), off.step()
+    total = (2 * 0.42 + 0.1) * 9.80665
+    assert float(np.sum(r_off.truth.thrust)) == pytest.approx(total, rel=1e-3)
+    assert float(np.sum(r_on.truth.thrust)) == pytest.approx(total / (1 - k), rel=1e-3)
+
+
+def test_ultrasound_crosstalk_grows_as_the_drones_come_closer() -> None:
+    """Different burst rates (25 / 22.22 Hz) never interfere without the model; with it the
+    rate of corrupted readings rises from 3.5 m to 2.5 m apart."""
+    def rate(separation: float, enabled: bool) -> float:
+        cfg = _plant(ultrasound_crosstalk={'enabled': enabled})
+        from dataclasses import replace
+        from collab_uav_sim.sim_config import UavConfig
+        half = separation / 2
+        cfg = replace(cfg, uavs=(UavConfig('front', (half, 0.0, 0.0), 0.5, 25.0),
+                                 UavConfig('rear', (-half, 0.0, 0.0), 0.5, 22.22)))
+        sim = Simulation(cfg, seed=2)
+        hits = total = 0
+        for _ in range(800):
+            for smp in sim.step().samples:
+                if smp.sensor == 'sonar_height':
+                    total += 1
+                    hits += smp.data['interfered']
+        return hits / total
+    assert rate(3.5, False) == 0.0
+    far, near = rate(3.5, True), rate(2.5, True)
+    # expected: window 2h f / c (about 0.14 at h = 1 m) times the amplitude ratio 2h / r
+    assert 0.02 < far < near < 0.15, (far, near)

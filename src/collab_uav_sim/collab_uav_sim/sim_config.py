@@ -185,6 +185,38 @@ class SensorsConfig:
 
 
 @dataclass(frozen=True)
+class TurbulenceConfig:
+    """Dryden turbulence, MIL-F-8785C low-altitude form (h < 1000 ft): W20 wind speed at 20 ft
+    (m/s), the airspeed used in the frozen-turbulence time scales (m/s, floor for hover)."""
+
+    enabled: bool = False
+    wind_speed_20ft_mps: float = 7.7
+    airspeed_mps: float = 1.0
+
+
+@dataclass(frozen=True)
+class DownwashConfig:
+    """Rotor downwash on the load below each UAV (momentum theory): the rod intercepts
+    C_d D w / A of the wake's momentum flux (= the thrust). rotor_disk_area m^2 (all rotors),
+    drag_coefficient (cylinder), wake_width m (span of the wake across the rod)."""
+
+    enabled: bool = False
+    rotor_disk_area: float = 0.126
+    drag_coefficient: float = 1.2
+    wake_width: float = 0.5
+
+
+@dataclass(frozen=True)
+class UltrasoundCrosstalkConfig:
+    """Ultrasound cross-talk between UAVs whatever their burst rates: another UAV's burst,
+    reflected by the floor, is taken for the own echo if it arrives in the own listening window
+    (2h/c) and is loud enough (pressure amplitude ratio 2h/r of the two floor paths)."""
+
+    enabled: bool = False
+    speed_of_sound_mps: float = 343.0
+
+
+@dataclass(frozen=True)
 class PlantConfig:
     """The simulator's physical plant (``config/plant.yaml``, docs/simulator.md §2.1), beside the
     identified design model the controllers' gains come from.
@@ -202,6 +234,10 @@ class PlantConfig:
     vertical_speed_gain_scale: float = 1.0
     command_delay_s: float = 0.0
     sensor_delay_s: float = 0.0
+    turbulence: TurbulenceConfig = field(default_factory=TurbulenceConfig)
+    downwash: DownwashConfig = field(default_factory=DownwashConfig)
+    ultrasound_crosstalk: UltrasoundCrosstalkConfig = field(
+        default_factory=UltrasoundCrosstalkConfig)
     source: str = '<defaults>'
 
 
@@ -230,9 +266,22 @@ def plant_config_from_mapping(data: Any, source: str) -> PlantConfig:
                                or not math.isfinite(tilt) or tilt <= 0):
         raise ConfigError(f"expected 'physical' or a positive number, got {tilt!r}", source=src,
                           key='plant.tilt_acceleration_gain')
+    parts = {name: _build(cls, data.pop(name, None), src, f'plant.{name}.')
+             for name, cls in (('turbulence', TurbulenceConfig), ('downwash', DownwashConfig),
+                               ('ultrasound_crosstalk', UltrasoundCrosstalkConfig))}
     plant = _build(PlantConfig, data, src, 'plant.')
     plant = replace(plant, tilt_acceleration_gain=tilt if tilt == 'physical' else float(tilt),
-                    source=src)
+                    source=src, **parts)
+    for key, value in (('turbulence.wind_speed_20ft_mps', plant.turbulence.wind_speed_20ft_mps),
+                       ('turbulence.airspeed_mps', plant.turbulence.airspeed_mps),
+                       ('downwash.rotor_disk_area', plant.downwash.rotor_disk_area),
+                       ('downwash.wake_width', plant.downwash.wake_width),
+                       ('ultrasound_crosstalk.speed_of_sound_mps',
+                        plant.ultrasound_crosstalk.speed_of_sound_mps)):
+        if not value > 0:
+            raise ConfigError('must be positive', source=src, key=f'plant.{key}')
+    if plant.downwash.drag_coefficient < 0:
+        raise ConfigError('must be >= 0', source=src, key='plant.downwash.drag_coefficient')
     for key in ('vertical_speed_gain_scale',):
         if not getattr(plant, key) > 0:
             raise ConfigError('must be positive', source=src, key=f'plant.{key}')

@@ -19,6 +19,10 @@ relative_state: mocap
 relative_reference_m: [3.5, 0.0, 0.0]
 front_reference_filter_tau_s: [2.1, 3.0, 1.0, 0.0]   # x, y, z [s], yaw off
 rear_reference_filter_tau_s: [2.1, 3.0, 1.0]         # x, y, z [s]
+# Indoor flight disturbances (config/plant.yaml, docs/simulator.md §2.2): the rotor wakes on the load,
+# ultrasound cross-talk (it reaches only altimeter-based estimates). No atmospheric turbulence indoors.
+sim:
+  plant: {downwash: {enabled: true}, ultrasound_crosstalk: {enabled: true}}
 initial: {airborne: true, height_m: 1.0, yaw_rad: 0.0}
 references:
   - {t_s: 0.0, position_m: [1.75, 0.0, 1.0], yaw_rad: 0.0}
