@@ -131,7 +131,7 @@ def test_sensor_delay_hands_samples_on_late_stamped_on_arrival() -> None:
     np.testing.assert_array_equal(a[0].data['position'], b[0].data['position'])
 
 
-@pytest.mark.parametrize('bad, key', [({'drag': [-0.1, 0.2]}, 'plant.drag'),
+@pytest.mark.parametrize('bad, key', [({'drag': [-0.1, 0.2]}, 'plant.drag'), ({'drag': 'model'}, 'plant.drag'),
                                       ({'command_delay_s': -1.0}, 'plant.command_delay_s'),
                                       ({'tilt_acceleration_gain': 'big'},
                                        'plant.tilt_acceleration_gain'),

@@ -230,9 +230,9 @@ class PlantConfig:
     """
 
     tilt_acceleration_gain: str | float = 'physical'
-    drag: tuple[float, float] = (0.374, 0.203)
-    vertical_speed_gain_scale: float = 1.0
-    command_delay_s: float = 0.0
+    drag: tuple[float, float] = (0.425, 0.182)
+    vertical_speed_gain_scale: float = 1.075
+    command_delay_s: float = 0.26
     sensor_delay_s: float = 0.0
     turbulence: TurbulenceConfig = field(default_factory=TurbulenceConfig)
     downwash: DownwashConfig = field(default_factory=DownwashConfig)
@@ -288,7 +288,7 @@ def plant_config_from_mapping(data: Any, source: str) -> PlantConfig:
     for key in ('command_delay_s', 'sensor_delay_s'):
         if not 0.0 <= getattr(plant, key) <= 5.0:
             raise ConfigError('must be in [0, 5] s', source=src, key=f'plant.{key}')
-    if any(c < 0 for c in plant.drag):
+    if not isinstance(plant.drag, tuple) or any(c < 0 for c in plant.drag):
         raise ConfigError('must be >= 0', source=src, key='plant.drag')
     return plant
 
