@@ -13,7 +13,7 @@ from collab_uav_common.errors import ConfigError
 from collab_uav_control.controllers import (FrontAutopilot, PoseDifferentiator, RearController,
                                             VehicleState, relative_state_from_poses)
 from collab_uav_control.gains import vehicle_gains
-from collab_uav_sim.metrics import front_axis_metrics
+from collab_uav_tools.metrics import front_axis_metrics
 from collab_uav_sim.scenario import load_scenario
 from collab_uav_sim.sim_config import SimConfig, plant_config_from_mapping
 from collab_uav_sim.sim_setup import scenario_sim_config
@@ -26,8 +26,8 @@ FLIGHT = {'x': (5.4, 0.038), 'y': (5.6, 0.036), 'z': (8.9, 0.0)}
 
 def fly_step(axis: str, config: SimConfig | None = None, duration_s: float = 22.0,
              seed: int = 1) -> dict:
-    """Fly scenario step_<axis> on the simulator alone; the front UAV's metrics of that axis."""
-    scenario = load_scenario(f'step_{axis}')
+    """Fly scenario plant_step_<axis> on the simulator alone; the front UAV's metrics of that axis."""
+    scenario = load_scenario(f'plant_step_{axis}')
     sim = Simulation(config or scenario_sim_config(scenario), seed=seed)
     front = FrontAutopilot(vehicle_gains('front', 1.0), TS)
     rear = RearController(vehicle_gains('rear', 1.0), TS)
@@ -88,7 +88,7 @@ def test_x_is_slowed_by_the_load_coupling_not_by_the_plant() -> None:
     """A massless load gives the flights' x settling time: the slowdown is the load's pull (its
     weight and the wakes on it, through the tilted links)."""
     from dataclasses import replace
-    config = scenario_sim_config(load_scenario('step_x'))
+    config = scenario_sim_config(load_scenario('plant_step_x'))
     # a massless load, and no wake pushing on it (which would load the links again)
     light = replace(config, load=replace(config.load, mass=1e-3),
                     plant=replace(config.plant, downwash=replace(config.plant.downwash,
@@ -100,7 +100,7 @@ def test_x_is_slowed_by_the_load_coupling_not_by_the_plant() -> None:
 
 def test_the_design_model_plant_is_the_old_slow_loop() -> None:
     """Without the plant section the vehicles fly the identified model: about 17 s on x."""
-    config = scenario_sim_config(load_scenario('step_x'))
+    config = scenario_sim_config(load_scenario('plant_step_x'))
     from dataclasses import replace
     m = fly_step('x', replace(config, plant=None))
     assert m['settling_time_s'] > 12.0 and m['overshoot_m'] < 0.01, m

@@ -47,10 +47,6 @@ uavs:                             # one entry per UAV (1..4); order = Simulation
     link_length: 0.5
     ultrasound_frequency: 22.22   # the paper set one UAV to another frequency (§7.1)
 
-plant: {file: plant}              # the physical plant (config/plant.yaml); without this section
-                                  # the vehicles fly the identified design model (vehicle.drag,
-                                  # vehicle.tilt_force_gain)
-
 initial_flight_state: landed      # landed | hovering (hovering starts airborne at takeoff_altitude)
 
 sensors:

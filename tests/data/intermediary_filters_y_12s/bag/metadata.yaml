@@ -7,11 +7,11 @@ rosbag2_bagfile_information:
   files:
   - duration:
       nanoseconds: 12025000000
-    message_count: 4204
+    message_count: 4113
     path: bag.mcap
     starting_time:
       nanoseconds_since_epoch: 0
-  message_count: 4204
+  message_count: 4113
   relative_file_paths:
   - bag.mcap
   ros_distro: rosbags
@@ -19,10 +19,25 @@ rosbag2_bagfile_information:
     nanoseconds_since_epoch: 0
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 32
+  - message_count: 17
     topic_metadata:
       name: /diagnostics
       offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: volatile
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
       - avoid_ros_namespace_conventions: false
         deadline:
           nsec: 854775807
@@ -58,8 +73,8 @@ rosbag2_bagfile_information:
           sec: 9223372036
         liveliness: automatic
         liveliness_lease_duration:
-          nsec: 250000000
-          sec: 0
+          nsec: 854775807
+          sec: 9223372036
         reliability: reliable
       serialization_format: cdr
       type: geometry_msgs/msg/TwistStamped
@@ -114,14 +129,67 @@ rosbag2_bagfile_information:
           nsec: 854775807
           sec: 9223372036
         reliability: reliable
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: volatile
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
       serialization_format: cdr
       type: rcl_interfaces/msg/ParameterEvent
       type_description_hash: 
         RIHS01_043e627780fcad87a22d225bc2a037361dba713fca6a6b9f4b869a5aa0393204
-  - message_count: 9
+  - message_count: 186
+    topic_metadata:
+      name: /rear/cmd_vel
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: volatile
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
+      serialization_format: cdr
+      type: geometry_msgs/msg/TwistStamped
+      type_description_hash: 
+        RIHS01_5f0fcd4f81d5d06ad9b4c4c63e3ea51b82d6ae4d0558f1d475229b1121db6f64
+  - message_count: 8
     topic_metadata:
       name: /rosout
       offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: transient_local
+        history: unknown
+        lifespan:
+          nsec: 0
+          sec: 10
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
       - avoid_ros_namespace_conventions: false
         deadline:
           nsec: 854775807
@@ -156,7 +224,7 @@ rosbag2_bagfile_information:
       type: rcl_interfaces/msg/Log
       type_description_hash: 
         RIHS01_e28ce254ca8abc06abf92773b74602cdbf116ed34fbaf294fb9f81da9f318eac
-  - message_count: 194
+  - message_count: 186
     topic_metadata:
       name: /clock
       offered_qos_profiles:
@@ -185,8 +253,8 @@ rosbag2_bagfile_information:
       offered_qos_profiles:
       - avoid_ros_namespace_conventions: false
         deadline:
-          nsec: 100000000
-          sec: 0
+          nsec: 854775807
+          sec: 9223372036
         depth: 0
         durability: volatile
         history: unknown
@@ -202,7 +270,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/BatteryState
       type_description_hash: 
         RIHS01_4bee5dfce981c98faa6828b868307a0a73f992ed0789f374ee96c8f840e69741
-  - message_count: 10
+  - message_count: 2
     topic_metadata:
       name: /front/flight_state
       offered_qos_profiles:
@@ -225,14 +293,14 @@ rosbag2_bagfile_information:
       type: std_msgs/msg/String
       type_description_hash: 
         RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
-  - message_count: 194
+  - message_count: 186
     topic_metadata:
       name: /front/imu
       offered_qos_profiles:
       - avoid_ros_namespace_conventions: false
         deadline:
-          nsec: 100000000
-          sec: 0
+          nsec: 854775807
+          sec: 9223372036
         depth: 0
         durability: volatile
         history: unknown
@@ -248,7 +316,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/Imu
       type_description_hash: 
         RIHS01_7d9a00ff131080897a5ec7e26e315954b8eae3353c3f995c55faf71574000b5b
-  - message_count: 10
+  - message_count: 2
     topic_metadata:
       name: /front/reference
       offered_qos_profiles:
@@ -277,8 +345,8 @@ rosbag2_bagfile_information:
       offered_qos_profiles:
       - avoid_ros_namespace_conventions: false
         deadline:
-          nsec: 100000000
-          sec: 0
+          nsec: 854775807
+          sec: 9223372036
         depth: 0
         durability: volatile
         history: unknown
@@ -300,8 +368,8 @@ rosbag2_bagfile_information:
       offered_qos_profiles:
       - avoid_ros_namespace_conventions: false
         deadline:
-          nsec: 100000000
-          sec: 0
+          nsec: 854775807
+          sec: 9223372036
         depth: 0
         durability: volatile
         history: unknown
@@ -317,14 +385,14 @@ rosbag2_bagfile_information:
       type: geometry_msgs/msg/TwistStamped
       type_description_hash: 
         RIHS01_5f0fcd4f81d5d06ad9b4c4c63e3ea51b82d6ae4d0558f1d475229b1121db6f64
-  - message_count: 194
+  - message_count: 186
     topic_metadata:
       name: /mocap/front/pose
       offered_qos_profiles:
       - avoid_ros_namespace_conventions: false
         deadline:
-          nsec: 100000000
-          sec: 0
+          nsec: 854775807
+          sec: 9223372036
         depth: 0
         durability: volatile
         history: unknown
@@ -340,14 +408,14 @@ rosbag2_bagfile_information:
       type: geometry_msgs/msg/PoseStamped
       type_description_hash: 
         RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
-  - message_count: 194
+  - message_count: 186
     topic_metadata:
       name: /mocap/rear/pose
       offered_qos_profiles:
       - avoid_ros_namespace_conventions: false
         deadline:
-          nsec: 100000000
-          sec: 0
+          nsec: 854775807
+          sec: 9223372036
         depth: 0
         durability: volatile
         history: unknown
@@ -369,8 +437,8 @@ rosbag2_bagfile_information:
       offered_qos_profiles:
       - avoid_ros_namespace_conventions: false
         deadline:
-          nsec: 100000000
-          sec: 0
+          nsec: 854775807
+          sec: 9223372036
         depth: 0
         durability: volatile
         history: unknown
@@ -386,30 +454,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/BatteryState
       type_description_hash: 
         RIHS01_4bee5dfce981c98faa6828b868307a0a73f992ed0789f374ee96c8f840e69741
-  - message_count: 186
-    topic_metadata:
-      name: /rear/cmd_vel
-      offered_qos_profiles:
-      - avoid_ros_namespace_conventions: false
-        deadline:
-          nsec: 854775807
-          sec: 9223372036
-        depth: 0
-        durability: volatile
-        history: unknown
-        lifespan:
-          nsec: 854775807
-          sec: 9223372036
-        liveliness: automatic
-        liveliness_lease_duration:
-          nsec: 250000000
-          sec: 0
-        reliability: reliable
-      serialization_format: cdr
-      type: geometry_msgs/msg/TwistStamped
-      type_description_hash: 
-        RIHS01_5f0fcd4f81d5d06ad9b4c4c63e3ea51b82d6ae4d0558f1d475229b1121db6f64
-  - message_count: 10
+  - message_count: 2
     topic_metadata:
       name: /rear/flight_state
       offered_qos_profiles:
@@ -432,14 +477,14 @@ rosbag2_bagfile_information:
       type: std_msgs/msg/String
       type_description_hash: 
         RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
-  - message_count: 194
+  - message_count: 186
     topic_metadata:
       name: /rear/imu
       offered_qos_profiles:
       - avoid_ros_namespace_conventions: false
         deadline:
-          nsec: 100000000
-          sec: 0
+          nsec: 854775807
+          sec: 9223372036
         depth: 0
         durability: volatile
         history: unknown
@@ -455,7 +500,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/Imu
       type_description_hash: 
         RIHS01_7d9a00ff131080897a5ec7e26e315954b8eae3353c3f995c55faf71574000b5b
-  - message_count: 9
+  - message_count: 1
     topic_metadata:
       name: /rear/relative_reference
       offered_qos_profiles:
@@ -484,8 +529,8 @@ rosbag2_bagfile_information:
       offered_qos_profiles:
       - avoid_ros_namespace_conventions: false
         deadline:
-          nsec: 100000000
-          sec: 0
+          nsec: 854775807
+          sec: 9223372036
         depth: 0
         durability: volatile
         history: unknown
@@ -507,8 +552,8 @@ rosbag2_bagfile_information:
       offered_qos_profiles:
       - avoid_ros_namespace_conventions: false
         deadline:
-          nsec: 100000000
-          sec: 0
+          nsec: 854775807
+          sec: 9223372036
         depth: 0
         durability: volatile
         history: unknown
@@ -619,29 +664,6 @@ rosbag2_bagfile_information:
   - message_count: 2
     topic_metadata:
       name: /sim/scenario
-      offered_qos_profiles:
-      - avoid_ros_namespace_conventions: false
-        deadline:
-          nsec: 854775807
-          sec: 9223372036
-        depth: 0
-        durability: transient_local
-        history: unknown
-        lifespan:
-          nsec: 854775807
-          sec: 9223372036
-        liveliness: automatic
-        liveliness_lease_duration:
-          nsec: 854775807
-          sec: 9223372036
-        reliability: reliable
-      serialization_format: cdr
-      type: std_msgs/msg/String
-      type_description_hash: 
-        RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
-  - message_count: 3
-    topic_metadata:
-      name: /sim/status
       offered_qos_profiles:
       - avoid_ros_namespace_conventions: false
         deadline:

@@ -7,11 +7,11 @@ rosbag2_bagfile_information:
   files:
   - duration:
       nanoseconds: 12025000000
-    message_count: 4181
+    message_count: 4114
     path: bag.mcap
     starting_time:
       nanoseconds_since_epoch: 0
-  message_count: 4181
+  message_count: 4114
   relative_file_paths:
   - bag.mcap
   ros_distro: rosbags
@@ -19,10 +19,25 @@ rosbag2_bagfile_information:
     nanoseconds_since_epoch: 0
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 23
+  - message_count: 18
     topic_metadata:
       name: /diagnostics
       offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: volatile
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
       - avoid_ros_namespace_conventions: false
         deadline:
           nsec: 854775807
@@ -42,10 +57,48 @@ rosbag2_bagfile_information:
       type: diagnostic_msgs/msg/DiagnosticArray
       type_description_hash: 
         RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
-  - message_count: 23
+  - message_count: 186
+    topic_metadata:
+      name: /front/cmd_vel
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: volatile
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
+      serialization_format: cdr
+      type: geometry_msgs/msg/TwistStamped
+      type_description_hash: 
+        RIHS01_5f0fcd4f81d5d06ad9b4c4c63e3ea51b82d6ae4d0558f1d475229b1121db6f64
+  - message_count: 0
     topic_metadata:
       name: /parameter_events
       offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: volatile
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
       - avoid_ros_namespace_conventions: false
         deadline:
           nsec: 854775807
@@ -111,8 +164,8 @@ rosbag2_bagfile_information:
           sec: 9223372036
         liveliness: automatic
         liveliness_lease_duration:
-          nsec: 250000000
-          sec: 0
+          nsec: 854775807
+          sec: 9223372036
         reliability: reliable
       serialization_format: cdr
       type: geometry_msgs/msg/TwistStamped
@@ -171,7 +224,7 @@ rosbag2_bagfile_information:
       type: rcl_interfaces/msg/Log
       type_description_hash: 
         RIHS01_e28ce254ca8abc06abf92773b74602cdbf116ed34fbaf294fb9f81da9f318eac
-  - message_count: 190
+  - message_count: 186
     topic_metadata:
       name: /clock
       offered_qos_profiles:
@@ -200,8 +253,8 @@ rosbag2_bagfile_information:
       offered_qos_profiles:
       - avoid_ros_namespace_conventions: false
         deadline:
-          nsec: 100000000
-          sec: 0
+          nsec: 854775807
+          sec: 9223372036
         depth: 0
         durability: volatile
         history: unknown
@@ -217,7 +270,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/BatteryState
       type_description_hash: 
         RIHS01_4bee5dfce981c98faa6828b868307a0a73f992ed0789f374ee96c8f840e69741
-  - message_count: 6
+  - message_count: 2
     topic_metadata:
       name: /front/flight_state
       offered_qos_profiles:
@@ -240,14 +293,14 @@ rosbag2_bagfile_information:
       type: std_msgs/msg/String
       type_description_hash: 
         RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
-  - message_count: 190
+  - message_count: 186
     topic_metadata:
       name: /front/imu
       offered_qos_profiles:
       - avoid_ros_namespace_conventions: false
         deadline:
-          nsec: 100000000
-          sec: 0
+          nsec: 854775807
+          sec: 9223372036
         depth: 0
         durability: volatile
         history: unknown
@@ -263,7 +316,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/Imu
       type_description_hash: 
         RIHS01_7d9a00ff131080897a5ec7e26e315954b8eae3353c3f995c55faf71574000b5b
-  - message_count: 6
+  - message_count: 2
     topic_metadata:
       name: /front/reference
       offered_qos_profiles:
@@ -292,8 +345,8 @@ rosbag2_bagfile_information:
       offered_qos_profiles:
       - avoid_ros_namespace_conventions: false
         deadline:
-          nsec: 100000000
-          sec: 0
+          nsec: 854775807
+          sec: 9223372036
         depth: 0
         durability: volatile
         history: unknown
@@ -315,8 +368,8 @@ rosbag2_bagfile_information:
       offered_qos_profiles:
       - avoid_ros_namespace_conventions: false
         deadline:
-          nsec: 100000000
-          sec: 0
+          nsec: 854775807
+          sec: 9223372036
         depth: 0
         durability: volatile
         history: unknown
@@ -332,14 +385,14 @@ rosbag2_bagfile_information:
       type: geometry_msgs/msg/TwistStamped
       type_description_hash: 
         RIHS01_5f0fcd4f81d5d06ad9b4c4c63e3ea51b82d6ae4d0558f1d475229b1121db6f64
-  - message_count: 190
+  - message_count: 186
     topic_metadata:
       name: /mocap/front/pose
       offered_qos_profiles:
       - avoid_ros_namespace_conventions: false
         deadline:
-          nsec: 100000000
-          sec: 0
+          nsec: 854775807
+          sec: 9223372036
         depth: 0
         durability: volatile
         history: unknown
@@ -355,14 +408,14 @@ rosbag2_bagfile_information:
       type: geometry_msgs/msg/PoseStamped
       type_description_hash: 
         RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
-  - message_count: 190
+  - message_count: 186
     topic_metadata:
       name: /mocap/rear/pose
       offered_qos_profiles:
       - avoid_ros_namespace_conventions: false
         deadline:
-          nsec: 100000000
-          sec: 0
+          nsec: 854775807
+          sec: 9223372036
         depth: 0
         durability: volatile
         history: unknown
@@ -384,8 +437,8 @@ rosbag2_bagfile_information:
       offered_qos_profiles:
       - avoid_ros_namespace_conventions: false
         deadline:
-          nsec: 100000000
-          sec: 0
+          nsec: 854775807
+          sec: 9223372036
         depth: 0
         durability: volatile
         history: unknown
@@ -401,7 +454,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/BatteryState
       type_description_hash: 
         RIHS01_4bee5dfce981c98faa6828b868307a0a73f992ed0789f374ee96c8f840e69741
-  - message_count: 6
+  - message_count: 2
     topic_metadata:
       name: /rear/flight_state
       offered_qos_profiles:
@@ -424,14 +477,14 @@ rosbag2_bagfile_information:
       type: std_msgs/msg/String
       type_description_hash: 
         RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
-  - message_count: 190
+  - message_count: 186
     topic_metadata:
       name: /rear/imu
       offered_qos_profiles:
       - avoid_ros_namespace_conventions: false
         deadline:
-          nsec: 100000000
-          sec: 0
+          nsec: 854775807
+          sec: 9223372036
         depth: 0
         durability: volatile
         history: unknown
@@ -447,7 +500,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/Imu
       type_description_hash: 
         RIHS01_7d9a00ff131080897a5ec7e26e315954b8eae3353c3f995c55faf71574000b5b
-  - message_count: 5
+  - message_count: 1
     topic_metadata:
       name: /rear/relative_reference
       offered_qos_profiles:
@@ -476,8 +529,8 @@ rosbag2_bagfile_information:
       offered_qos_profiles:
       - avoid_ros_namespace_conventions: false
         deadline:
-          nsec: 100000000
-          sec: 0
+          nsec: 854775807
+          sec: 9223372036
         depth: 0
         durability: volatile
         history: unknown
@@ -499,8 +552,8 @@ rosbag2_bagfile_information:
       offered_qos_profiles:
       - avoid_ros_namespace_conventions: false
         deadline:
-          nsec: 100000000
-          sec: 0
+          nsec: 854775807
+          sec: 9223372036
         depth: 0
         durability: volatile
         history: unknown
@@ -631,50 +684,4 @@ rosbag2_bagfile_information:
       type: std_msgs/msg/String
       type_description_hash: 
         RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
-  - message_count: 3
-    topic_metadata:
-      name: /sim/status
-      offered_qos_profiles:
-      - avoid_ros_namespace_conventions: false
-        deadline:
-          nsec: 854775807
-          sec: 9223372036
-        depth: 0
-        durability: transient_local
-        history: unknown
-        lifespan:
-          nsec: 854775807
-          sec: 9223372036
-        liveliness: automatic
-        liveliness_lease_duration:
-          nsec: 854775807
-          sec: 9223372036
-        reliability: reliable
-      serialization_format: cdr
-      type: std_msgs/msg/String
-      type_description_hash: 
-        RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
-  - message_count: 186
-    topic_metadata:
-      name: /front/cmd_vel
-      offered_qos_profiles:
-      - avoid_ros_namespace_conventions: false
-        deadline:
-          nsec: 854775807
-          sec: 9223372036
-        depth: 0
-        durability: volatile
-        history: unknown
-        lifespan:
-          nsec: 854775807
-          sec: 9223372036
-        liveliness: automatic
-        liveliness_lease_duration:
-          nsec: 250000000
-          sec: 0
-        reliability: reliable
-      serialization_format: cdr
-      type: geometry_msgs/msg/TwistStamped
-      type_description_hash: 
-        RIHS01_5f0fcd4f81d5d06ad9b4c4c63e3ea51b82d6ae4d0558f1d475229b1121db6f64
   version: 9

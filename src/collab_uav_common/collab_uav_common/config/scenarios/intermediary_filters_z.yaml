@@ -2,9 +2,8 @@
 # up (z), relative reference 3.5 m, motion-capture relative state) with the intermediary low-pass
 # reference filters on.
 #
-# The paper does not give the filters' time constants. These were chosen so that, in this simulator
-# (the physical plant, config/plant.yaml), each filter lengthens the front UAV's 5 % settling time
-# by what the paper reports for that axis
+# The paper does not give the filters' time constants. These were chosen so that, in this simulator,
+# each filter lengthens the front UAV's 5 % settling time by what the paper reports for that axis
 # (section 7.2 -> 7.3: x 5.4 -> 8.0 s, +2.6 s; y 5.6 -> 10.5 s, +4.9 s; z 8.9 -> 10.0 s, +1.1 s);
 # the sweep and its results are in docs/reproduction.md. One filter design serves the three
 # experiments, as in the paper. Yaw: no experiment steps the yaw, so its filter is off. The rear
@@ -18,12 +17,8 @@ mode: lockstep
 front_state: mocap
 relative_state: mocap
 relative_reference_m: [3.5, 0.0, 0.0]
-front_reference_filter_tau_s: [1.85, 2.65, 0.95, 0.0]   # x, y, z [s], yaw off
-rear_reference_filter_tau_s: [1.85, 2.65, 0.95]         # x, y, z [s]
-# Indoor flight disturbances (config/plant.yaml, docs/simulator.md §2.2): the rotor wakes on the load,
-# ultrasound cross-talk (it reaches only altimeter-based estimates). No atmospheric turbulence indoors.
-sim:
-  plant: {downwash: {enabled: true}, ultrasound_crosstalk: {enabled: true}}
+front_reference_filter_tau_s: [2.1, 3.0, 1.0, 0.0]   # x, y, z [s], yaw off
+rear_reference_filter_tau_s: [2.1, 3.0, 1.0]         # x, y, z [s]
 initial: {airborne: true, height_m: 1.0, yaw_rad: 0.0}
 references:
   - {t_s: 0.0, position_m: [1.75, 0.0, 1.0], yaw_rad: 0.0}

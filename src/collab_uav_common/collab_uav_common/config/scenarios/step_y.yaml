@@ -9,10 +9,6 @@ mode: lockstep
 front_state: mocap
 relative_state: mocap
 relative_reference_m: [3.5, 0.0, 0.0]
-# Indoor flight disturbances (config/plant.yaml, docs/simulator.md §2.2): the rotor wakes on the load,
-# ultrasound cross-talk (it reaches only altimeter-based estimates). No atmospheric turbulence indoors.
-sim:
-  plant: {downwash: {enabled: true}, ultrasound_crosstalk: {enabled: true}}
 initial: {airborne: true, height_m: 1.0, yaw_rad: 0.0}
 # The world origin is the load centre at start: the front UAV starts at (1.75, 0, 1) m, the rear UAV
 # at (-1.75, 0, 1) m (config/sim.yaml).

@@ -19,8 +19,6 @@ sim:
   uavs:
     - {name: front, attachment: [1.25, 0.0, 0.0]}
     - {name: rear, attachment: [-1.25, 0.0, 0.0]}
-  # indoor flight disturbances (config/plant.yaml, docs/simulator.md §2.2)
-  plant: {downwash: {enabled: true}, ultrasound_crosstalk: {enabled: true}}
 references:
   - {t_s: 0.0, position_m: [1.25, 0.0, 1.0], yaw_rad: 0.0}
   - {t_s: 5.0, position_m: [2.25, 0.0, 1.0], yaw_rad: 0.0}
