@@ -83,8 +83,12 @@ def test_over_wire_replaces_the_simulator_by_the_emulator_and_two_bridges(tmp_pa
     emulator = params(specs[1])
     assert emulator['clock'] == 'sim' and emulator['drone_ips'] == "['127.0.0.2','127.0.0.3']"
     assert emulator['wait_for_controllers'] == "['front','rear']"
-    # on the ground at the start, simulated on past the scenario for the formation landing
-    assert emulator['start_landed'] == 'true' and float(emulator['run_on_s']) > 0
+    # airborne as the scenario says; with the formation take-off on the ground at the start and
+    # simulated on past the scenario for the formation landing
+    assert 'start_landed' not in emulator and 'run_on_s' not in emulator
+    formation = params(over_wire_specs(scenario, Path(tmp_path), MissionOptions(
+        over_wire=True, formation_takeoff=True), 10.0, 1)[1])
+    assert formation['start_landed'] == 'true' and float(formation['run_on_s']) > 0
     for spec in specs[2:4]:
         p = params(spec)
         assert p['use_sim_time'] == 'true' and 'allow_non_loopback' not in p

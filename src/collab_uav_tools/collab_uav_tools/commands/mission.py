@@ -45,8 +45,10 @@ def build_parser() -> argparse.ArgumentParser:
                         help='ROS_DOMAIN_ID of the run (default: $ROS_DOMAIN_ID, else 42)')
     parser.add_argument('--over-wire', action='store_true',
                         help='fly through emulated AR.Drones and two ardrone_bridge processes '
-                        'speaking the real protocol on loopback (real time; the drones take '
-                        'off and land as a formation, with the safety supervisor)')
+                        'speaking the real protocol on loopback (real time)')
+    parser.add_argument('--formation-takeoff', action='store_true',
+                        help='--over-wire, experimental: the drones start landed and take off and '
+                        'land as a formation through the safety supervisor (docs/safety.md)')
     parser.add_argument('--front-ip', metavar='ADDR', help='--over-wire: loopback address of '
                         'the emulated front drone (default 127.0.0.2)')
     parser.add_argument('--rear-ip', metavar='ADDR', help='--over-wire: loopback address of '
@@ -148,7 +150,8 @@ def mission_options(args: argparse.Namespace) -> MissionOptions:
     """The typed options of the graph builder from this command's arguments."""
     return MissionOptions(record_images=args.record_images, realtime=args.realtime,
                           over_wire=args.over_wire, front_ip=args.front_ip,
-                          rear_ip=args.rear_ip, safety=args.safety)
+                          rear_ip=args.rear_ip, safety=args.safety,
+                          formation_takeoff=args.formation_takeoff)
 
 
 def run(argv: list[str]) -> int:
@@ -193,8 +196,9 @@ def run(argv: list[str]) -> int:
             specs = over_wire_specs(scenario, out, options, duration, seed)
         else:
             specs = graph_specs(scenario, out, options, duration, seed)
-        # over the wire, the supervisor also takes the formation off and lands it
-        if options.safety or scenario.faults or options.over_wire:
+        # a formation take-off over the wire goes through the supervisor
+        if options.safety or scenario.faults or (options.over_wire
+                                                 and options.formation_takeoff):
             from collab_uav_tools.specs.safety import safety_specs
             specs += safety_specs(scenario, over_wire=options.over_wire)
         from collab_uav_sim.faults import kills
@@ -207,7 +211,7 @@ def run(argv: list[str]) -> int:
           f'output {out}', file=sys.stderr)
     progress = Progress(duration, args.quiet)
     pilot = None
-    if args.over_wire:
+    if options.over_wire and options.formation_takeoff:
         from collab_uav_tools.pilot import FormationPilot
         pilot = FormationPilot(progress.node)
     graph = Graph(specs, out / 'logs', base_env=env)

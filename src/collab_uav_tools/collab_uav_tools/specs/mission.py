@@ -28,6 +28,7 @@ class MissionOptions:
     front_ip: str | None = None   # over the wire: the emulated front drone's loopback address
     rear_ip: str | None = None    # over the wire: the emulated rear drone's loopback address
     safety: bool = False          # also run the safety supervisor (always with faults)
+    formation_takeoff: bool = False  # over the wire: start landed, take off and land as one
 
 
 def graph_specs(scenario: Scenario, out: Path, options: MissionOptions,

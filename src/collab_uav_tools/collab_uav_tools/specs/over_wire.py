@@ -7,12 +7,13 @@ addresses) and two ``ardrone_bridge`` processes speaking the real protocol to it
 ``/clock`` (real-time pace) and stamps truth, motion capture and references with sim time; the
 bridges stamp their messages from the same ``/clock``; every watchdog is on the steady clock.
 
-Take-off and landing: the emulated drones start on the ground (``start_landed``) and the
-mission takes them off and lands them as a formation (``collab_uav_tools.pilot.FormationPilot``:
-the mission is the operator, publishing ``/formation/takeoff`` once the simulation runs and
-``/formation/land`` at the end of the scenario; the safety supervisor, always part of an
-over-the-wire mission, sends both drones' commands). The emulator simulates ``LANDING_RUN_ON_S`` past the scenario's
-duration for the landing; the report measures the scenario's duration only.
+With ``formation_takeoff`` (experimental, docs/safety.md) the emulated drones start on the ground
+(``start_landed``) and the mission takes them off and lands them as a formation
+(``collab_uav_tools.pilot.FormationPilot``: the mission is the operator, publishing
+``/formation/takeoff`` once the simulation runs and ``/formation/land`` at the end of the
+scenario; the safety supervisor sends both drones' commands). The emulator then simulates
+``LANDING_RUN_ON_S`` past the scenario's duration for the landing; the report measures the
+scenario's duration only. Without it the drones start airborne, as the scenario says.
 
 Start-up: the emulated drones answer navdata triggers only once both controllers have sent a
 first ``cmd_vel`` (hover counts), and the simulation starts when both bridges finished their
@@ -50,8 +51,8 @@ def over_wire_specs(scenario: Scenario, out: Path, options: MissionOptions,
     emulator = emulator_spec([front_ip, rear_ip], ['front', 'rear'], EmulatorOptions(
         seed=seed, camera=camera, camera_rate_hz=30.0, scenario=scenario.source), extra=[
         '-p', 'clock:=sim', '-p', f'duration_s:={float(duration_s)}',
-        '-p', f'run_on_s:={LANDING_RUN_ON_S}', '-p', 'start_landed:=true',
-        '-p', 'diagnostics_period_s:=0.25',
+        *(['-p', f'run_on_s:={LANDING_RUN_ON_S}', '-p', 'start_landed:=true',
+           '-p', 'diagnostics_period_s:=0.25'] if options.formation_takeoff else []),
         '-p', "wait_for_controllers:=['front','rear']"])
     locks = Path(out) / 'bridge_locks'
     bridges = [bridge_spec('front', front_ip, False, locks, video=False, use_sim_time=True),
