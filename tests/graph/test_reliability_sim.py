@@ -1,4 +1,4 @@
-"""Simulation-layer reliability cases of issue 7 (shared/reference/reliability_cases.md).
+"""Simulation-layer reliability cases (docs/reference/reliability_cases.md).
 
 Each case flies the process graph of ``collab-uav mission`` in lockstep with faults injected at
 exact sim times (collab_uav_sim.faults) or by signals to a process, and checks the case's pass

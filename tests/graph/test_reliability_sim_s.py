@@ -1,4 +1,4 @@
-"""Simulation-layer ("S") parts of reliability cases 8, 21 and 22 (shared/reference/
+"""Simulation-layer ("S") parts of reliability cases 8, 21 and 22 (docs/reference/
 reliability_cases.md), by fault injection (collab_uav_sim.faults) in short motion-capture flights
 of the ``collab-uav mission`` process graph in lockstep.
 

@@ -1,7 +1,7 @@
 """The safety supervisor's pure state machine on a fake clock (PX4 failsafe_test.cpp style).
 
 Every scenario steps the clock by 10 ms and records the action at each step; the assertions name
-the reliability case (shared/reference/reliability_cases.md) they pin. Each check has a negative
+the reliability case (docs/reference/reliability_cases.md) they pin. Each check has a negative
 control: the same inputs with the check disabled produce no action.
 """
 from __future__ import annotations

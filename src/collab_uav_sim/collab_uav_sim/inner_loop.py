@@ -3,7 +3,7 @@
 The AR.Drone firmware closes attitude, vertical-speed and yaw-rate loops on board; a client only
 sends references (PCMD fractions of the vehicle limits). This module reproduces the closed-loop
 responses of those loops with the transfer functions identified by the AR Drone Simulink
-Development Kit (see ``/work/shared/reference/vision_filters.md`` §5.1 and
+Development Kit (see ``docs/reference/vision_filters.md`` §5.1 and
 config/ardrone_model.yaml):
 
 * pitch command → pitch angle ``theta = (b1 s + b0)/(s^2 + a1 s + a0) u_pitch``
