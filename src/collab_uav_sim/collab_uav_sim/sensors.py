@@ -151,12 +151,6 @@ class SensorSuite:
         self.same_frequency = [[j for j, v in enumerate(config.uavs) if j != i and abs(
             v.ultrasound_frequency - u.ultrasound_frequency) < 1e-6]
             for i, u in enumerate(config.uavs)]
-        plant = config.plant
-        self.crosstalk = (plant.ultrasound_crosstalk if plant is not None
-                          and plant.ultrasound_crosstalk.enabled else None)
-        self.other_frequency = [[j for j in range(n) if j != i and j not in self.same_frequency[i]]
-                                for i in range(n)]
-        self.burst_rate = [u.ultrasound_frequency for u in config.uavs]
 
     def discharge(self, airborne: np.ndarray, dt: float) -> None:
         """Drain the batteries over ``dt`` s (faster while airborne); clamps at 0 %."""
@@ -255,21 +249,6 @@ class SensorSuite:
                 # Cross-talk needs the other sonar to be pinging (its UAV airborne): the echo
                 # of the other burst arrives early and reads as a short range.
                 if snap.airborne[j] and g.random() < c.interference_probability:
-                    reading = float(g.uniform(c.min_range, max(true_range, c.min_range)))
-                    interfered = True
-        xt = self.crosstalk
-        if xt is not None and true_range > 0.0:
-            for j in self.other_frequency[i]:
-                if not snap.airborne[j]:
-                    continue
-                # Another burst rate: its floor echo lands in the own listening window (2h/c)
-                # with probability 2h f_j / c (uniform phase), and triggers the receiver with
-                # the pressure ratio of the two floor paths (spherical spreading, p ~ 1/r).
-                hj = max(float(snap.pos[j][2]), 0.0)
-                d2 = (s.pos[0] - snap.pos[j][0]) ** 2 + (s.pos[1] - snap.pos[j][1]) ** 2
-                path = math.sqrt(d2 + (s.pos[2] + hj) ** 2)
-                window = min(1.0, 2.0 * true_range * self.burst_rate[j] / xt.speed_of_sound_mps)
-                if g.random() < window * min(1.0, 2.0 * true_range / path):
                     reading = float(g.uniform(c.min_range, max(true_range, c.min_range)))
                     interfered = True
         reading = min(max(reading, c.min_range), c.max_range)

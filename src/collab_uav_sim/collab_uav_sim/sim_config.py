@@ -186,107 +186,6 @@ class SensorsConfig:
         return {'full': 200.0, 'demo': 15.0}.get(self.navdata_mode, 15.0)
 
 
-@dataclass(frozen=True)
-class TurbulenceConfig:
-    """Dryden turbulence, MIL-F-8785C low-altitude form (h < 1000 ft): W20 wind speed at 20 ft
-    (m/s), the airspeed used in the frozen-turbulence time scales (m/s, floor for hover)."""
-
-    enabled: bool = False
-    wind_speed_20ft_mps: float = 7.7
-    airspeed_mps: float = 1.0
-
-
-@dataclass(frozen=True)
-class DownwashConfig:
-    """Rotor downwash on the load below each UAV (momentum theory): the rod intercepts
-    C_d D w / A of the wake's momentum flux (= the thrust). rotor_disk_area m^2 (all rotors),
-    drag_coefficient (cylinder), wake_width m (span of the wake across the rod)."""
-
-    enabled: bool = False
-    rotor_disk_area: float = 0.126
-    drag_coefficient: float = 1.2
-    wake_width: float = 0.5
-
-
-@dataclass(frozen=True)
-class UltrasoundCrosstalkConfig:
-    """Ultrasound cross-talk between UAVs whatever their burst rates: another UAV's burst,
-    reflected by the floor, is taken for the own echo if it arrives in the own listening window
-    (2h/c) and is loud enough (pressure amplitude ratio 2h/r of the two floor paths)."""
-
-    enabled: bool = False
-    speed_of_sound_mps: float = 343.0
-
-
-@dataclass(frozen=True)
-class PlantConfig:
-    """The simulator's physical plant (``config/plant.yaml``, docs/simulator.md §2.1), beside the
-    identified design model the controllers' gains come from.
-
-    tilt_acceleration_gain: horizontal acceleration per unit of tan(tilt), m/s^2 ('physical' = the
-    configured gravity: a free rigid body with its altitude held accelerates at g tan theta);
-    drag: linear drag per unit mass along the heading x, y axes, 1/s; vertical_speed_gain_scale:
-    factor on the identified vertical-speed DC gain; command_delay_s / sensor_delay_s: transport
-    delays of cmd_vel into the firmware and of every sensor sample to its consumer, s (rounded to
-    whole control periods).
-    """
-
-    tilt_acceleration_gain: str | float = 'physical'
-    drag: tuple[float, float] = (0.425, 0.182)
-    vertical_speed_gain_scale: float = 1.075
-    command_delay_s: float = 0.26
-    sensor_delay_s: float = 0.0
-    turbulence: TurbulenceConfig = field(default_factory=TurbulenceConfig)
-    downwash: DownwashConfig = field(default_factory=DownwashConfig)
-    ultrasound_crosstalk: UltrasoundCrosstalkConfig = field(
-        default_factory=UltrasoundCrosstalkConfig)
-    source: str = '<defaults>'
-
-
-_POSITIVE = schema.Number(above=0.0)
-
-#: A ``plant:`` section (or a plant file) by the one schema of every config file.
-PLANT_SCHEMA = schema.record_of(PlantConfig, {
-    'tilt_acceleration_gain': schema.OneOf(
-        ((schema.Text(choices=('physical',)), None), (schema.Number(above=0.0), float)),
-        "'physical' or a positive number"),
-    'drag': schema.Sequence(schema.Number(low=0.0), length=2),
-    'vertical_speed_gain_scale': _POSITIVE,
-    'command_delay_s': schema.Number(low=0.0, high=5.0),
-    'sensor_delay_s': schema.Number(low=0.0, high=5.0),
-    'turbulence': schema.record_of(TurbulenceConfig, {
-        'wind_speed_20ft_mps': _POSITIVE, 'airspeed_mps': _POSITIVE}),
-    'downwash': schema.record_of(DownwashConfig, {
-        'rotor_disk_area': _POSITIVE, 'wake_width': _POSITIVE,
-        'drag_coefficient': schema.Number(low=0.0)}),
-    'ultrasound_crosstalk': schema.record_of(UltrasoundCrosstalkConfig, {
-        'speed_of_sound_mps': _POSITIVE}),
-}, exclude=('source',))
-
-
-def plant_config_from_mapping(data: Any, source: str) -> PlantConfig:
-    """Build a :class:`PlantConfig` from a ``plant:`` section: a mapping whose optional ``file``
-    names a plant file (``config/<file>.yaml`` or a path) the other keys are merged over."""
-    if not isinstance(data, dict):
-        raise ConfigError('expected a mapping (file: NAME and/or plant keys)', source=source,
-                          key='plant')
-    data = copy.deepcopy(data)
-    name = data.pop('file', None)
-    src = where = source
-    if name:
-        if not isinstance(name, str):
-            raise ConfigError(f'expected a file name, got {name!r}', source=source,
-                              key='plant.file')
-        base = load_yaml(name)
-        base = base.get('plant', base)
-        src = where = str(config_path(name)) if not Path(name).suffix else name
-        if data:
-            where = f'{src} with the plant: keys of {source}'
-        data = deep_merge(base, data)
-    checked = schema.validate(PLANT_SCHEMA.mapping, data, where, 'plant')
-    return PlantConfig(**checked, source=src)
-
-
 def _default_uavs() -> tuple[UavConfig, ...]:
     return (UavConfig('front', (1.75, 0.0, 0.0), 0.5, 25.0),
             UavConfig('rear', (-1.75, 0.0, 0.0), 0.5, 22.22))
@@ -303,8 +202,6 @@ class SimConfig:
     initial_flight_state: str = 'landed'
     sensors: SensorsConfig = field(default_factory=SensorsConfig)
     source: str = '<defaults>'
-    # None: the vehicle flies the identified design model (vehicle.drag / tilt_force_gain).
-    plant: PlantConfig | None = None
 
     def __post_init__(self) -> None:
         src = self.source
@@ -405,16 +302,13 @@ SIM_SCHEMA = schema.record_of(SimConfig, {
         'drag': _MODEL_OR_PAIR, 'tilt_force_gain': _MODEL_OR_PAIR,
         'inner_loop_model': schema.Text(null_as_empty=True)}),
     'uavs': schema.Sequence(schema.record_of(UavConfig, null_as_empty=False), min_length=1),
-}, exclude=('source', 'plant'))
+}, exclude=('source',))
 
 
 def sim_config_from_mapping(data: dict[str, Any], source: str = '<mapping>') -> SimConfig:
     """Build a :class:`SimConfig` from a parsed sim.yaml mapping (missing sections = defaults)."""
-    data = dict(data)
-    plant_raw = data.pop('plant', None)  # a file reference: read by plant_config_from_mapping
     checked = schema.validate(SIM_SCHEMA.mapping, data, source)
-    plant = plant_config_from_mapping(plant_raw, source) if plant_raw is not None else None
-    return SimConfig(**checked, source=source, plant=plant)
+    return SimConfig(**checked, source=source)
 
 
 def load_sim_config(path: str | PathLike[str] | None = None) -> SimConfig:

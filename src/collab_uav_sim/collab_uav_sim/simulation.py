@@ -22,12 +22,10 @@ The run is a pure function of configuration and seed.
 from __future__ import annotations
 
 import math
-from collections import deque
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from enum import Enum
 
 import numpy as np
-from scipy.linalg import expm
 
 from collab_uav_sim.inner_loop import InnerLoop, InnerLoopParams
 from collab_uav_sim.multibody import Multibody, MultibodyParams, quat_to_rot
@@ -119,26 +117,10 @@ class Simulation:
         self.mass = np.full(n, veh.mass)
         self.inertia = np.tile(np.array(veh.inertia, float), (n, 1))
         p = self.loop_params
-        plant = cfg.plant
-        if plant is None:
-            # the design model flies: drag and tilt gain reproduce the identified theta -> u
-            self.drag = (np.array([p.pitch_to_speed_pole, p.roll_to_speed_pole])
-                         if veh.drag == 'model' else np.array(veh.drag, float))
-            self.kappa = (np.array([p.pitch_to_speed_gain, p.roll_to_speed_gain]) / self.g
-                          if veh.tilt_force_gain == 'model'
-                          else np.array(veh.tilt_force_gain, float))
-            self.command_delay_steps = self.sensor_delay_steps = 0
-        else:
-            # the physical plant (config/plant.yaml): g tan(theta), fitted drag and vz gain
-            self.drag = np.array(plant.drag, float)
-            gain = (self.g if plant.tilt_acceleration_gain == 'physical'
-                    else float(plant.tilt_acceleration_gain))
-            self.kappa = np.full(2, gain / self.g)
-            p = replace(p, vz_gain=p.vz_gain * plant.vertical_speed_gain_scale)
-            self.loop_params = p
-            period = cfg.physics.control_period
-            self.command_delay_steps = int(round(plant.command_delay_s / period))
-            self.sensor_delay_steps = int(round(plant.sensor_delay_s / period))
+        self.drag = (np.array([p.pitch_to_speed_pole, p.roll_to_speed_pole])
+                     if veh.drag == 'model' else np.array(veh.drag, float))
+        self.kappa = (np.array([p.pitch_to_speed_gain, p.roll_to_speed_gain]) / self.g
+                      if veh.tilt_force_gain == 'model' else np.array(veh.tilt_force_gain, float))
         self.loop = InnerLoop(p, n, self.h, veh.limits)
         self._maps: dict[float, tuple[np.ndarray, np.ndarray]] = {}
         self._kp = veh.vz_feedback_gain
@@ -147,10 +129,6 @@ class Simulation:
         self._kappa_l = (float(self.kappa[0]), float(self.kappa[1]))
         self._drag_l = (float(self.drag[0]), float(self.drag[1]))
         self._f_load = [0.0, 0.0, -cfg.load.mass * self.g]
-        dw = plant.downwash if plant is not None else None
-        self._downwash_k = (dw.drag_coefficient * 2.0 * cfg.load.radius * dw.wake_width
-                            / dw.rotor_disk_area if dw is not None and dw.enabled else 0.0)
-        self._rho_l = [tuple(float(v) for v in u.attachment) for u in cfg.uavs]
         self._zero3 = [0.0, 0.0, 0.0]
         self._thrust_l = [0.0] * n
         self.time = 0.0
@@ -170,18 +148,11 @@ class Simulation:
         self.wind_gust = np.zeros(3)
         self._wind_rng = np.random.default_rng(np.random.SeedSequence([self.seed & 0xFFFFFFFF,
                                                                        0x817D]))
-        self._init_turbulence()
         self.sensors = SensorSuite(cfg, self.seed)
         self.lam = np.zeros(n)
         self.z_offset = np.zeros(n)
         self._z_offset_l = [0.0] * n
         self.user_cmd = np.zeros((n, 4))
-        self.requested_cmd = np.zeros((n, 4))
-        # commands and samples in transit (plant delays, whole control periods)
-        self._cmd_pipe: deque[np.ndarray] = deque(np.zeros((n, 4))
-                                                  for _ in range(self.command_delay_steps))
-        self._sample_pipe: deque[list[SensorSample]] = deque(
-            [] for _ in range(self.sensor_delay_steps))
         if hover:
             self.states = [FlightState.HOVERING] * n
             self.motors[:] = True
@@ -383,84 +354,20 @@ class Simulation:
             out.append((f * tx + cy * dhx - sy * dhy, f * ty + sy * dhx + cy * dhy,
                         f * hz - m * g))
         self._thrust_l = thrust
-        if self._downwash_k > 0.0:
-            return (out,) + self._downwash(y, thrust)
         return out, self._f_load, self._zero3
-
-    def _downwash(self, y: np.ndarray, thrust: list[float]) -> tuple[list, list]:
-        """Each UAV's wake pushes the load down at its attachment point with k T_i (momentum
-        theory: far-wake speed 2 v_h, v_h^2 = T/(2 rho A), drag C_d D w (2 v_h)^2 rho/2 = k T)."""
-        o = 6 * self.n
-        qx, qy, qz, qw = y[o + 6:o + 10].tolist()
-        # third row of R_0: the world z axis in the load body frame
-        ez = (2.0 * (qx * qz - qw * qy), 2.0 * (qy * qz + qw * qx), 1.0 - 2.0 * (qx * qx + qy * qy))
-        fz = self._f_load[2]
-        tau = [0.0, 0.0, 0.0]
-        for i, f in enumerate(thrust):
-            push = -self._downwash_k * f
-            fz += push
-            p0, p1, p2 = self._rho_l[i]
-            b0, b1, b2 = push * ez[0], push * ez[1], push * ez[2]
-            tau[0] += p1 * b2 - p2 * b1
-            tau[1] += p2 * b0 - p0 * b2
-            tau[2] += p0 * b1 - p1 * b0
-        return [0.0, 0.0, fz], tau
 
     def _link_dz(self, y: np.ndarray) -> np.ndarray:
         p = self.mb.unpack(y)
         d = p['x_uav'] - p['x_load'] - self.mb.rho @ quat_to_rot(p['q_load']).T
         return d[:, 2]
 
-    def _init_turbulence(self) -> None:
-        """Dryden gust filters, MIL-F-8785C / MIL-HDBK-1797 low-altitude form (h < 1000 ft):
-        sigma_w = 0.1 W20, sigma_u = sigma_v = sigma_w / (0.177 + 0.000823 h)^0.4,
-        L_u = L_v = h / (0.177 + 0.000823 h)^1.2 (h, L in ft); H_u = sigma_u sqrt(2 L/(pi V)) /
-        (1 + L/V s), H_v = sigma_v sqrt(L/(pi V)) (1 + sqrt(3) L/V s) / (1 + L/V s)^2, driven by
-        white noise (variance pi/h per step), discretised exactly (ZOH)."""
-        plant = self.config.plant
-        self._dryden = None
-        if plant is None or not plant.turbulence.enabled:
-            return
-        tc = plant.turbulence
-        h_ft = max(self.config.vehicle.takeoff_altitude, 0.3) / 0.3048
-        k = 0.177 + 0.000823 * h_ft
-        sigma_w = 0.1 * tc.wind_speed_20ft_mps
-        sigma = sigma_w / k ** 0.4
-        tau = h_ft / k ** 1.2 * 0.3048 / tc.airspeed_mps        # L/V, s
-        V = tc.airspeed_mps
-        L = tau * V
-        # state [u, v1, v2]: u first order; v as a 2nd-order controllable realisation
-        A = np.array([[-1.0 / tau, 0.0, 0.0], [0.0, 0.0, 1.0],
-                      [0.0, -1.0 / tau ** 2, -2.0 / tau]])
-        B = np.array([[sigma * math.sqrt(2.0 * L / (math.pi * V)) / tau, 0.0],
-                      [0.0, 0.0], [0.0, 1.0]])
-        gv = sigma * math.sqrt(L / (math.pi * V)) / tau ** 2
-        self._dryden_C = np.array([[1.0, 0.0, 0.0], [0.0, gv, gv * math.sqrt(3.0) * tau]])
-        m = np.zeros((5, 5))
-        m[:3, :3] = A * self.h
-        m[:3, 3:] = B * self.h
-        e = expm(m)
-        self._dryden = (e[:3, :3].copy(), e[:3, 3:].copy())
-        self._dryden_x = np.zeros(3)
-        self._dryden_rng = np.random.default_rng(np.random.SeedSequence(
-            [self.seed & 0xFFFFFFFF, 0xD7D3]))
-        self.turbulence_sigma = sigma
-        self.turbulence_time_constant = tau
-
     def _wind(self) -> np.ndarray:
         w = self.config.physics.wind
-        out = (np.array(w.mean) + self.wind_gust) if w.enabled else np.zeros(3)
-        if self._dryden is not None:
-            out = out.copy()
-            out[:2] += self._dryden_C @ self._dryden_x
-        return out
+        if not w.enabled:
+            return np.zeros(3)
+        return np.array(w.mean) + self.wind_gust
 
     def _advance_wind(self, h: float) -> None:
-        if self._dryden is not None:
-            ad, bd = self._dryden
-            # white noise of two-sided PSD pi: the Dryden spectra integrate to sigma^2 (one-sided)
-            noise = self._dryden_rng.standard_normal(2) * math.sqrt(math.pi / self.h)
-            self._dryden_x = ad @ self._dryden_x + bd @ noise
         w = self.config.physics.wind
         if not w.enabled:
             return
@@ -486,12 +393,7 @@ class Simulation:
             c = np.asarray(cmd, dtype=float).reshape(-1)
             if c.size != 4:
                 raise SimulationError(f'command for {name!r} must have 4 entries, got {c.size}')
-            self.requested_cmd[self._idx(name)] = np.nan_to_num(c, nan=0.0)
-        if self._cmd_pipe:
-            self._cmd_pipe.append(self.requested_cmd.copy())
-            self.user_cmd = self._cmd_pipe.popleft()
-        else:
-            self.user_cmd = self.requested_cmd.copy()
+            self.user_cmd[self._idx(name)] = np.nan_to_num(c, nan=0.0)
         period = self.config.physics.control_period if dt is None else float(dt)
         if not (math.isfinite(period) and period > 0.0):
             raise SimulationError(f'dt must be positive, got {dt}')
@@ -533,11 +435,6 @@ class Simulation:
         self._prev_rates = snap1.rates.copy()
         self._snap = snap1
         samples.sort(key=lambda s: s.stamp)
-        if self._sample_pipe:
-            # a delayed sample reaches its consumer d periods late, stamped on arrival
-            shift = self.sensor_delay_steps * period
-            self._sample_pipe.append(samples)
-            samples = [replace(x, stamp=x.stamp + shift) for x in self._sample_pipe.popleft()]
         return StepResult(self.time, samples, self.truth(snap1))
 
     # ------------------------------------------------------------------ truth
